@@ -1,0 +1,52 @@
+"""Exceptions whose message is the one line a user sees."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class LaneintentError(Exception):
+    """Base class: anything the stages report as a one-line error and exit non-zero."""
+
+
+class ConfigError(LaneintentError):
+    """A parameter is unknown, of the wrong type or out of range."""
+
+
+class DataError(LaneintentError):
+    """Input data is malformed; the message names the file, row and column.
+
+    Parameters
+    ----------
+    message
+        What is wrong, e.g. ``"not a number: 'abc'"``.
+    path
+        The offending file.
+    row
+        1-based line number in the file (header = line 1 for CSV) or 0-based table row,
+        as documented by the raiser.
+    column
+        The offending column name.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        path: str | Path | None = None,
+        row: int | None = None,
+        column: str | None = None,
+    ) -> None:
+        self.path = None if path is None else str(path)
+        self.row = row
+        self.column = column
+        self.detail = message
+        where = []
+        if self.path is not None:
+            where.append(self.path)
+        if row is not None:
+            where.append(f"row {row}")
+        if column is not None:
+            where.append(f"column {column!r}")
+        prefix = ", ".join(where)
+        super().__init__(f"{prefix}: {message}" if prefix else message)

@@ -1,0 +1,145 @@
+"""The canonical tables, described once as pyarrow schemas, and their validation.
+
+Trajectory table (one per recording, written by ``download``): the NGSIM fields in SI units.
+
+==============  =======  ======================================================================
+column          unit     meaning
+==============  =======  ======================================================================
+site            --       ``us101`` or ``i80``
+recording       --       15-minute period, e.g. ``0750am-0805am`` (NGSIM file name stem)
+vehicle_id      --       NGSIM Vehicle_ID (unique within a recording)
+frame           0.1 s    NGSIM Frame_ID (10 Hz, unique within a recording)
+global_time     ms       epoch milliseconds (NGSIM Global_Time)
+local_x         m        lateral position of the front centre from the left road edge
+local_y         m        longitudinal position of the front bumper
+length, width   m        vehicle size
+v_class         --       1 motorcycle, 2 automobile, 3 truck
+speed           m/s      longitudinal speed (NGSIM v_Vel)
+acceleration    m/s^2    NGSIM v_Acc
+lane_id         --       NGSIM lane numbering, 1 = leftmost; auxiliary and ramp lanes included
+preceding       --       vehicle id ahead in the same lane, 0 = none
+following       --       vehicle id behind in the same lane, 0 = none
+space_headway   m        front-to-front distance to the preceding vehicle, 0 = none
+time_headway    s        time to reach the preceding vehicle's position, 0 = none
+==============  =======  ======================================================================
+
+Rows are sorted by (vehicle_id, frame).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from laneintent.errors import DataError
+
+FEET = 0.3048
+"""Metres per foot: NGSIM distances are in feet, speeds in ft/s, accelerations in ft/s^2."""
+
+TRAJECTORY_SCHEMA = pa.schema(
+    [
+        pa.field("site", pa.string(), nullable=False),
+        pa.field("recording", pa.string(), nullable=False),
+        pa.field("vehicle_id", pa.int32(), nullable=False),
+        pa.field("frame", pa.int32(), nullable=False),
+        pa.field("global_time", pa.int64(), nullable=False),
+        pa.field("local_x", pa.float64(), nullable=False),
+        pa.field("local_y", pa.float64(), nullable=False),
+        pa.field("length", pa.float32(), nullable=False),
+        pa.field("width", pa.float32(), nullable=False),
+        pa.field("v_class", pa.int8(), nullable=False),
+        pa.field("speed", pa.float32(), nullable=False),
+        pa.field("acceleration", pa.float32(), nullable=False),
+        pa.field("lane_id", pa.int8(), nullable=False),
+        pa.field("preceding", pa.int32(), nullable=False),
+        pa.field("following", pa.int32(), nullable=False),
+        pa.field("space_headway", pa.float32(), nullable=False),
+        pa.field("time_headway", pa.float32(), nullable=False),
+    ]
+)
+
+VEHICLE_CLASSES = (1, 2, 3)
+"""NGSIM v_Class: 1 motorcycle, 2 automobile, 3 truck."""
+
+
+def validate_trajectories(
+    table: pa.Table, path: str | Path, valid_lanes: Iterable[int]
+) -> pa.Table:
+    """Check a canonical trajectory table; return it cast to :data:`TRAJECTORY_SCHEMA`.
+
+    Raises :class:`~laneintent.errors.DataError` naming ``path``, the first offending row
+    (0-based table row) and column for: missing or extra columns, values that do not cast,
+    nulls or NaN, unknown lane ids or vehicle classes, duplicate (vehicle_id, frame) pairs,
+    rows not sorted by (vehicle_id, frame) and an empty table.
+    """
+    expected = TRAJECTORY_SCHEMA.names
+    missing = [c for c in expected if c not in table.column_names]
+    if missing:
+        raise DataError(f"missing column(s) {missing}", path=path, column=missing[0])
+    extra = [c for c in table.column_names if c not in expected]
+    if extra:
+        raise DataError(f"unexpected column(s) {extra}", path=path, column=extra[0])
+    if table.num_rows == 0:
+        raise DataError("table has no rows", path=path)
+    table = table.select(expected)
+    columns = []
+    for field in TRAJECTORY_SCHEMA:
+        column = table.column(field.name)
+        if column.null_count:
+            row = int(np.flatnonzero(column.is_null().to_numpy(zero_copy_only=False))[0])
+            raise DataError("missing value", path=path, row=row, column=field.name)
+        try:
+            column = column.cast(field.type)
+        except (pa.ArrowInvalid, pa.ArrowNotImplementedError) as exc:
+            raise DataError(f"cannot be read as {field.type}: {exc}", path=path,
+                            column=field.name) from None
+        if pa.types.is_floating(field.type):
+            values = column.to_numpy()
+            bad = ~np.isfinite(values)
+            if bad.any():
+                row = int(np.flatnonzero(bad)[0])
+                raise DataError(f"not a finite number ({values[row]})", path=path, row=row,
+                                column=field.name)
+        columns.append(column)
+    table = pa.Table.from_arrays(columns, schema=TRAJECTORY_SCHEMA)
+
+    lanes = table.column("lane_id").to_numpy()
+    allowed = np.array(sorted(set(valid_lanes)))
+    bad = ~np.isin(lanes, allowed)
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise DataError(f"unknown lane id {lanes[row]} (allowed: {allowed.tolist()})",
+                        path=path, row=row, column="lane_id")
+    classes = table.column("v_class").to_numpy()
+    bad = ~np.isin(classes, VEHICLE_CLASSES)
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise DataError(f"unknown vehicle class {classes[row]} (allowed: 1, 2, 3)",
+                        path=path, row=row, column="v_class")
+
+    vehicle = table.column("vehicle_id").to_numpy().astype(np.int64)
+    frame = table.column("frame").to_numpy().astype(np.int64)
+    if len(vehicle) > 1:
+        dv = np.diff(vehicle)
+        df = np.diff(frame)
+        duplicate = (dv == 0) & (df == 0)
+        if duplicate.any():
+            row = int(np.flatnonzero(duplicate)[0]) + 1
+            raise DataError(f"duplicate row for vehicle {vehicle[row]} frame {frame[row]}",
+                            path=path, row=row, column="frame")
+        unsorted = (dv < 0) | ((dv == 0) & (df < 0))
+        if unsorted.any():
+            row = int(np.flatnonzero(unsorted)[0]) + 1
+            column = "vehicle_id" if dv[row - 1] < 0 else "frame"
+            raise DataError("rows are not sorted by (vehicle_id, frame)", path=path, row=row,
+                            column=column)
+    sites = pc.unique(table.column("site")).to_pylist()
+    recordings = pc.unique(table.column("recording")).to_pylist()
+    if len(sites) != 1 or len(recordings) != 1:
+        raise DataError(f"one site and recording per table expected, got {sites} / {recordings}",
+                        path=path, column="site" if len(sites) != 1 else "recording")
+    return table

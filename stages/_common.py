@@ -1,0 +1,53 @@
+"""What every stage shares: reading ``params.yaml`` and turning errors into one line."""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+from laneintent.config import parse_section
+from laneintent.errors import ConfigError, LaneintentError
+
+T = TypeVar("T")
+
+PARAMS_OPTION_HELP = "params.yaml to read (DVC passes the repository's)."
+
+
+def load_params(path: str | Path) -> dict[str, Any]:
+    """The whole ``params.yaml`` as a mapping; a one-line error if unreadable."""
+    path = Path(path)
+    try:
+        params = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: params file not found") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {str(exc).splitlines()[0]}") from None
+    if not isinstance(params, dict):
+        raise ConfigError(f"{path}: expected a mapping of sections")
+    return params
+
+
+def section(params: dict[str, Any], cls: type[T], name: str) -> T:
+    """Parse the ``name`` section of ``params`` into the config dataclass ``cls``."""
+    return parse_section(cls, params.get(name), name)
+
+
+def run_stage(main: Callable[[], None]) -> None:
+    """Run ``main``; a :class:`LaneintentError` becomes ``error: <one line>`` and exit 1.
+
+    Set ``LANEINTENT_TRACEBACK=1`` to see the full traceback instead.
+    """
+    logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
+    try:
+        main()
+    except LaneintentError as exc:
+        if os.environ.get("LANEINTENT_TRACEBACK"):
+            raise
+        print(f"error: {exc}", file=sys.stderr)
+        raise SystemExit(1) from None

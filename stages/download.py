@@ -1,0 +1,93 @@
+"""``download`` stage: canonical trajectory tables per site and recording.
+
+Writes ``<out>/<site>/<recording>.parquet`` and ``<out>/<site>/geometry.json`` for every site,
+and ``metrics/download.json``. The whole output directory is built beside the target and
+swapped in at the end, so a failed run leaves the previous output untouched.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import typer
+
+from laneintent.artifacts import write_json, write_parquet
+from laneintent.config import BaseConfig, DownloadConfig
+from laneintent.errors import ConfigError
+from laneintent.sites import SiteGeometry, ngsim_geometry, sim_geometry
+from laneintent.sources import Recording
+from laneintent.stats import trajectory_figures
+from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
+
+app = typer.Typer(add_completion=False, help=__doc__)
+
+
+def recordings_for(site: str, config: DownloadConfig, seed: int,
+                   workdir: Path) -> tuple[SiteGeometry, Iterator[Recording]]:
+    if config.source == "sim":
+        from laneintent.sources import sim
+
+        return sim_geometry(site), sim.simulate_site(site, config.sim, seed=seed,
+                                                      workdir=workdir)
+    from laneintent.sources import ngsim
+
+    if config.source == "ngsim":
+        return ngsim_geometry(site), ngsim.download_portal(site, config.portal)
+    if not config.path:
+        raise ConfigError("params: download.path: required when download.source is 'local'")
+    return ngsim_geometry(site), ngsim.read_local(Path(config.path), site)
+
+
+@app.command()
+def main(
+    out: Path = typer.Option(Path("data/raw"), help="Output directory of trajectory tables."),
+    metrics: Path = typer.Option(Path("metrics/download.json"), help="Metrics JSON to write."),
+    params: Path = typer.Option(Path("params.yaml"), help=PARAMS_OPTION_HELP),
+) -> None:
+    """Simulate or fetch both NGSIM sites into canonical Parquet trajectory tables."""
+
+    def run() -> None:
+        all_params = load_params(params)
+        base = section(all_params, BaseConfig, "base")
+        config = section(all_params, DownloadConfig, "download")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+        report: dict[str, object] = {"source": config.source, "sites": {}}
+        try:
+            for site in base.sites:
+                started = time.perf_counter()
+                geometry, recordings = recordings_for(site, config, base.seed,
+                                                      staging / f".work-{site}")
+                site_dir = staging / site
+                site_dir.mkdir(parents=True)
+                geometry.to_json(site_dir / "geometry.json")
+                site_report: dict[str, object] = {}
+                for rec in recordings:
+                    write_parquet(rec.table, site_dir / f"{rec.recording}.parquet")
+                    figures = trajectory_figures(rec.table, geometry)
+                    site_report[rec.recording] = {**figures, **dict(rec.repairs),
+                                                  **dict(rec.figures)}
+                    typer.echo(f"{site}/{rec.recording}: {figures['rows']} rows, "
+                               f"{figures['vehicles']} vehicles, "
+                               f"{figures['lane_changes_left']} LCL / "
+                               f"{figures['lane_changes_right']} LCR", err=True)
+                shutil.rmtree(staging / f".work-{site}", ignore_errors=True)
+                site_report["wall_s"] = round(time.perf_counter() - started, 2)
+                report["sites"][site] = site_report  # type: ignore[index]
+            if out.exists():
+                shutil.rmtree(out)
+            staging.rename(out)
+        finally:
+            if staging.exists():
+                shutil.rmtree(staging, ignore_errors=True)
+        write_json(report, metrics)
+
+    run_stage(run)
+
+
+if __name__ == "__main__":
+    app()
