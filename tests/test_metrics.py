@@ -88,7 +88,7 @@ def test_detection_curve_bins_by_upper_edge_and_earliest_crossing() -> None:
     assert curve["mean"][:3] == pytest.approx([0.8, 0.6, 0.3])
     assert curve["std"][0] == pytest.approx(0.1)
     assert curve["count"] == [2, 1, 1, 0]
-    assert np.isnan(curve["mean"][3])
+    assert curve["mean"][3] is None
     assert earliest_detection_s(curve) == pytest.approx(0.2)
 
 

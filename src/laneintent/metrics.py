@@ -26,6 +26,11 @@ def _safe_div(num: float, den: float) -> float:
     return float(num / den) if den else 0.0
 
 
+def _nan_to_none(values: np.ndarray) -> list[float | None]:
+    """JSON has no NaN: empty bins become ``None`` (``null``)."""
+    return [None if np.isnan(v) else float(v) for v in values]
+
+
 def confusion(y_true: np.ndarray, y_pred: np.ndarray, n_classes: int = 3,
               weights: np.ndarray | None = None) -> np.ndarray:
     """Confusion matrix ``C[true, pred]``, shape ``(n_classes, n_classes)``; optional weights."""
@@ -121,8 +126,8 @@ def reliability(y_true: np.ndarray, proba: np.ndarray, n_bins: int = 10) -> dict
     return {
         "bin_lower": edges[:-1].tolist(),
         "bin_upper": edges[1:].tolist(),
-        "confidence": mean_conf.tolist(),
-        "accuracy": accuracy.tolist(),
+        "confidence": _nan_to_none(mean_conf),
+        "accuracy": _nan_to_none(accuracy),
         "count": count.tolist(),
     }
 
@@ -132,7 +137,8 @@ def expected_calibration_error(y_true: np.ndarray, proba: np.ndarray, n_bins: in
     diagram = reliability(y_true, proba, n_bins)
     count = np.asarray(diagram["count"], dtype=float)
     used = count > 0
-    gap = np.abs(np.asarray(diagram["accuracy"])[used] - np.asarray(diagram["confidence"])[used])
+    accuracy = np.array(diagram["accuracy"], dtype=float)[used]
+    gap = np.abs(accuracy - np.array(diagram["confidence"], dtype=float)[used])
     return float(np.sum(count[used] / count.sum() * gap)) if count.sum() else 0.0
 
 
@@ -141,7 +147,7 @@ def detection_curve(y_true: np.ndarray, proba: np.ndarray, ttlc: np.ndarray,
     """Mean and std of the predicted probability of the true LC class per TTLC bin.
 
     Only LC windows are used. Bin ``k`` holds TTLC in ``((k - 1) w, k w]`` and is labelled by its
-    upper edge ``k w`` (so TTLC 0.1 s → bin 0.1). Empty bins get NaN.
+    upper edge ``k w`` (so TTLC 0.1 s → bin 0.1). Empty bins get ``None``.
     """
     y_true = np.asarray(y_true)
     is_lc = y_true != LK
@@ -157,8 +163,8 @@ def detection_curve(y_true: np.ndarray, proba: np.ndarray, ttlc: np.ndarray,
         std = np.sqrt(np.maximum(total_sq / count - mean**2, 0.0))
     return {
         "ttlc_s": np.round(bin_width_s * np.arange(1, n_bins + 1), 6).tolist(),
-        "mean": mean.tolist(),
-        "std": std.tolist(),
+        "mean": _nan_to_none(mean),
+        "std": _nan_to_none(std),
         "count": count.astype(int).tolist(),
     }
 
@@ -170,7 +176,7 @@ def earliest_detection_s(curve: dict[str, list], threshold: float = 0.5) -> floa
     skipped.
     """
     ttlc = np.asarray(curve["ttlc_s"], dtype=float)
-    mean = np.asarray(curve["mean"], dtype=float)
+    mean = np.array(curve["mean"], dtype=float)
     earliest = 0.0
     for t, m in sorted(zip(ttlc, mean, strict=True)):
         if np.isnan(m):

@@ -1,0 +1,158 @@
+"""``metrics/report.md``: the paper's tables beside ours, with the data source stated plainly."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from laneintent import paper
+
+CLASS_NAMES = ("LCL", "LK", "LCR")
+
+
+def _f(value: float | None) -> str:
+    return "–" if value is None else f"{value:.3f}"
+
+
+def _d(ours: float | None, theirs: float | None) -> str:
+    if ours is None or theirs is None:
+        return "–"
+    return f"{ours - theirs:+.3f}"
+
+
+def _data_statement(source: str) -> str:
+    if source == "sim":
+        return ("**The data is simulated.** These numbers come from SUMO simulations of road "
+                "layouts modelled on the two NGSIM sites (written in the NGSIM schema and read "
+                "through the same parser), not from the real NGSIM recordings. They test the "
+                "pipeline; they do not reproduce the paper's results. Run with "
+                "`download.source=ngsim` (see README) for the real comparison.")
+    return ("**The data is the real NGSIM US-101 and I-80 trajectory data** "
+            f"(source `{source}`).")
+
+
+def _distribution(preprocess: Mapping[str, Any]) -> list[str]:
+    lines = ["## Distribution of maneuvers (paper Table \"Distribution of maneuvers\")", "",
+             "| site | | LCL | LCR | LK |", "|---|---|---|---|---|"]
+    for site, theirs in paper.DISTRIBUTION.items():
+        total = sum(theirs.values())
+        cells = [f"{theirs[c]} ({100 * theirs[c] / total:.1f} %)" for c in ("LCL", "LCR", "LK")]
+        lines.append(f"| {site} | paper | " + " | ".join(cells) + " |")
+        ours = preprocess.get("sites", {}).get(site)
+        if ours:
+            counts = ours["windows"]
+            n = max(sum(counts[c] for c in ("LCL", "LCR", "LK")), 1)
+            cells = [f"{counts[c]} ({100 * counts[c] / n:.1f} %)" for c in ("LCL", "LCR", "LK")]
+            lines.append(f"| {site} | ours | " + " | ".join(cells) + " |")
+    return [*lines, ""]
+
+
+def _adopted(evaluate: Mapping[str, Any]) -> list[str]:
+    lines = ["## Performance by adopted metrics (paper Table \"Performance by adopted metrics\")",
+             "", "Ours on the balanced test set; Δ = ours − paper.", "",
+             "| model | P paper | P ours | Δ | R paper | R ours | Δ | F1 paper | F1 ours | Δ "
+             "| Acc paper | Acc ours | Δ |", "|---" * 13 + "|"]
+    ours_by_k = {row["n_members"]: row["adopted"] for row in evaluate["by_members"]}
+    for k, theirs in paper.ADOPTED_BY_MEMBERS.items():
+        ours = ours_by_k.get(k)
+        cells = []
+        for key in ("precision", "recall", "f1", "accuracy"):
+            mine = None if ours is None else ours[key]
+            cells += [_f(theirs[key]), _f(mine), _d(mine, theirs[key])]
+        name = "AE-SVM" if k == 1 else f"AE-SVM{k}"
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    boot = evaluate.get("bootstrap", {})
+    if boot:
+        n = evaluate["n_members"]
+        acc, f1 = boot["accuracy"], boot["adopted_f1"]
+        lines += ["", f"95 % bootstrap intervals (test vehicles resampled) for AE-SVM{n}: "
+                  f"accuracy [{acc['low']:.3f}, {acc['high']:.3f}], "
+                  f"adopted F1 [{f1['low']:.3f}, {f1['high']:.3f}]."]
+    return [*lines, ""]
+
+
+def _detection(evaluate: Mapping[str, Any]) -> list[str]:
+    det = evaluate["detection"]
+    member = det["member"]["earliest_detection_s"]
+    ensemble = det["ensemble"]["earliest_detection_s"]
+    return ["## Lane-change confidence vs TTLC (paper Fig. \"Mean and standard deviation ...\")",
+            "", f"Mean probability of the true lane change stays ≥ 0.5 from TTLC "
+            f"{member:.1f} s for one random member (#{det['member_index']}) and from "
+            f"{ensemble:.1f} s for the {evaluate['n_members']}-member ensemble "
+            f"(ensemble earlier by {ensemble - member:+.1f} s; paper: about "
+            f"+{paper.ENSEMBLE_DETECTION_GAIN_S:.1f} s with 20 members).", ""]
+
+
+def _generalization(generalize: Mapping[str, Any]) -> list[str]:
+    titles = {"us101_to_i80": "US-101 model on I80 data", "i80_to_us101":
+              "I80 model on US-101 data"}
+    lines: list[str] = []
+    for direction, title in titles.items():
+        ours_all = generalize.get(direction, {})
+        lines += [f"## {title} (paper Table \"{title}\")", "",
+                  "| model | | P LCL | P LK | P LCR | R LCL | R LK | R LCR | Acc |",
+                  "|---" * 9 + "|"]
+        for model, theirs in paper.GENERALIZATION[direction].items():
+            for who, values in (("paper", theirs), ("ours", ours_all.get(model))):
+                if values is None:
+                    continue
+                cells = [_f(values["precision"][c]) for c in CLASS_NAMES]
+                cells += [_f(values["recall"][c]) for c in CLASS_NAMES]
+                cells.append(_f(values["accuracy"]))
+                lines.append(f"| {model} | {who} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return lines
+
+
+def _baselines(baselines: Mapping[str, Any]) -> list[str]:
+    lines = ["## Baseline performance by adopted metrics (paper Table \"Baseline performance\")",
+             "", "| model | | P | R | F1 | Acc | LK Rec. |", "|---" * 7 + "|"]
+    for model, theirs in paper.BASELINES.items():
+        for who, values in (("paper", theirs), ("ours", baselines.get("models", {}).get(model))):
+            if values is None:
+                continue
+            cells = [_f(values[k]) for k in ("precision", "recall", "f1", "accuracy",
+                                             "lk_recall")]
+            lines.append(f"| {model} | {who} | " + " | ".join(cells) + " |")
+    return [*lines, ""]
+
+
+def _imbalance(imbalance: Mapping[str, Any]) -> list[str]:
+    lines = ["## Imbalance handling on the same encoder (beyond the paper)", "",
+             "| method | R LCL | R LK | R LCR | Acc | Acc 95 % | adopted F1 | F1 95 % |",
+             "|---" * 8 + "|"]
+    for method, v in imbalance.get("methods", {}).items():
+        r = v["multiclass"]["recall"]
+        ci_a, ci_f = v["bootstrap"]["accuracy"], v["bootstrap"]["adopted_f1"]
+        lines.append(f"| {method} | {_f(r['LCL'])} | {_f(r['LK'])} | {_f(r['LCR'])} | "
+                     f"{_f(v['multiclass']['accuracy'])} | [{ci_a['low']:.3f}, "
+                     f"{ci_a['high']:.3f}] | {_f(v['adopted']['f1'])} | "
+                     f"[{ci_f['low']:.3f}, {ci_f['high']:.3f}] |")
+    return [*lines, ""]
+
+
+def build_report(
+    *,
+    source: str,
+    preprocess: Mapping[str, Any] | None = None,
+    evaluate: Mapping[str, Any] | None = None,
+    generalize: Mapping[str, Any] | None = None,
+    baselines: Mapping[str, Any] | None = None,
+    imbalance: Mapping[str, Any] | None = None,
+    figures: tuple[str, ...] = (),
+) -> str:
+    """Markdown comparing our metrics with the paper's; sections appear for the inputs given."""
+    lines = ["# laneintent report", "", _data_statement(source), ""]
+    if preprocess:
+        lines += _distribution(preprocess)
+    if evaluate:
+        lines += _adopted(evaluate) + _detection(evaluate)
+    if generalize:
+        lines += _generalization(generalize)
+    if baselines:
+        lines += _baselines(baselines)
+    if imbalance:
+        lines += _imbalance(imbalance)
+    if figures:
+        lines += ["## Figures", ""] + [f"- [{f}]({f})" for f in figures] + [""]
+    return "\n".join(lines)
