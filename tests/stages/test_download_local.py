@@ -1,0 +1,128 @@
+"""CLI smoke tests of ``stages/download.py`` with the ``local`` and ``ngsim`` sources."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from stages.download import app
+from tests.test_ngsim import FakePortal, check_table, us101_portal_data
+from tests.test_ngsim_format import BAD_TEXT_CASES, ROWS, write_text
+
+RECORDING = "0750am-0805am"
+
+
+def lane_change_rows() -> list[str]:
+    """Vehicle 1 moves from lane 2 to lane 1 (a left change) after 10 frames; vehicle 2 keeps
+    lane 3; one row of vehicle 2 is repeated (an exact duplicate)."""
+    rows = []
+    for vehicle, lanes in ((1, [2] * 10 + [1] * 10), (2, [3] * 20)):
+        for k, lane in enumerate(lanes):
+            frame = 100 + k
+            rows.append(f"{vehicle} {frame} 20 {1118846979700 + 100 * frame} "
+                        f"{12.0 - 0.2 * k if vehicle == 1 else 30.0:.3f} {100.0 + 5 * k:.3f} "
+                        f"6451137.641 1873344.962 15.0 6.0 2 50.00 0.00 {lane} 0 0 0.00 0.00")
+    return [*rows, rows[25]]
+
+
+def write_params(tmp_path: Path, download: dict, sites: list[str]) -> Path:
+    params = tmp_path / "params.yaml"
+    params.write_text(yaml.safe_dump({"base": {"seed": 0, "sites": sites},
+                                      "download": download}))
+    return params
+
+
+def invoke(tmp_path: Path, params: Path):
+    out, metrics = tmp_path / "out" / "raw", tmp_path / "metrics" / "download.json"
+    result = CliRunner().invoke(app, ["--out", str(out), "--metrics", str(metrics),
+                                      "--params", str(params)])
+    return result, out, metrics
+
+
+def test_local_source_writes_parquet_and_metrics(tmp_path: Path) -> None:
+    data = tmp_path / "ngsim"
+    data.mkdir()
+    write_text(data / f"trajectories-{RECORDING}.txt", lane_change_rows())
+    params = write_params(tmp_path, {"source": "local", "path": str(data)}, ["us101"])
+    result, out, metrics = invoke(tmp_path, params)
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in (out / "us101").iterdir()) == [f"{RECORDING}.parquet",
+                                                                 "geometry.json"]
+    table = pq.read_table(out / "us101" / f"{RECORDING}.parquet")
+    assert table.num_rows == 40
+    assert table.column("vehicle_id").to_pylist() == [1] * 20 + [2] * 20
+    assert table.column("lane_id").to_pylist()[:20] == [2] * 10 + [1] * 10
+    assert table.column("local_x").to_pylist()[:2] == pytest.approx([3.6576, 3.596640])
+    assert table.column("speed").to_pylist() == pytest.approx([15.24] * 40)
+    report = json.loads(metrics.read_text())
+    figures = report["sites"]["us101"][RECORDING]
+    assert report["source"] == "local"
+    assert figures["rows"] == 40
+    assert figures["vehicles"] == 2
+    assert figures["lane_changes_left"] == 1
+    assert figures["lane_changes_right"] == 0
+    assert figures["duplicate_rows_dropped"] == 1
+
+
+def test_ngsim_source_against_a_loopback_portal(tmp_path: Path) -> None:
+    periods, served = us101_portal_data()
+    with FakePortal({"us-101": served}) as portal:
+        portal.faults = {0: ["503"], 14: ["drop"]}
+        params = write_params(tmp_path, {"source": "ngsim", "portal": {
+            "base_url": portal.url, "page_size": 7, "backoff_s": 0.0,
+            "cache_dir": str(tmp_path / "cache")}}, ["us101"])
+        result, out, metrics = invoke(tmp_path, params)
+    assert result.exit_code == 0, result.output
+    report = json.loads(metrics.read_text())["sites"]["us101"]
+    for recording, expected in zip(["0750am-0805am", "0805am-0820am", "0820am-0835am"],
+                                   periods, strict=True):
+        check_table(pq.read_table(out / "us101" / f"{recording}.parquet"), expected)
+        assert report[recording]["rows"] == len(expected)
+    assert [report[r]["duplicate_rows_dropped"] for r in
+            ("0750am-0805am", "0805am-0820am", "0820am-0835am")] == [2, 2, 3]
+
+
+@pytest.mark.parametrize("case", sorted(BAD_TEXT_CASES))
+def test_bad_local_input_fails_cleanly(tmp_path: Path, case: str) -> None:
+    rows, message = BAD_TEXT_CASES[case]
+    data = tmp_path / "ngsim"
+    data.mkdir()
+    bad = write_text(data / f"trajectories-{RECORDING}.txt", rows)
+    params = write_params(tmp_path, {"source": "local", "path": str(data)}, ["us101"])
+    result, out, metrics = invoke(tmp_path, params)
+    assert result.exit_code == 1
+    errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
+    assert errors == [line for line in result.stderr.splitlines() if "error" in line.lower()]
+    assert len(errors) == 1
+    assert errors[0].startswith(f"error: {bad}, row ")
+    assert message in errors[0]
+    assert "Traceback" not in result.output
+    assert not out.exists()
+    assert not metrics.exists()
+    assert list(out.parent.iterdir()) == []  # no staging directory left behind
+
+
+def test_empty_file_and_nothing_usable(tmp_path: Path) -> None:
+    data = tmp_path / "ngsim"
+    data.mkdir()
+    (data / f"trajectories-{RECORDING}.txt").write_text("")
+    params = write_params(tmp_path, {"source": "local", "path": str(data)}, ["us101"])
+    result, out, _ = invoke(tmp_path, params)
+    assert result.exit_code == 1
+    assert result.stderr.strip().splitlines()[-1] == (
+        f"error: {data / f'trajectories-{RECORDING}.txt'}, row 1: empty file: no data rows")
+    assert not out.exists()
+
+    # A file for the other site only: nothing usable for us101.
+    (data / f"trajectories-{RECORDING}.txt").unlink()
+    write_text(data / "trajectories-0400-0415.txt", ROWS)
+    result, out, _ = invoke(tmp_path, params)
+    assert result.exit_code == 1
+    assert result.stderr.strip().splitlines()[-1].startswith(
+        f"error: {data}: nothing for us101 here")
+    assert not out.exists()
