@@ -39,7 +39,7 @@ def test_invalid_values_name_the_key_and_what_is_allowed(mapping: dict, message:
 
 
 def test_bool_is_not_accepted_as_int_and_int_is_accepted_as_float() -> None:
-    with pytest.raises(ConfigError, match="base.seed = True: expected int"):
+    with pytest.raises(ConfigError, match=r"base\.seed = True: expected int"):
         parse_section(BaseConfig, {"seed": True}, "base")
     assert parse_section(SimConfig, {"duration_s": 30}, "sim").duration_s == 30.0
 

@@ -61,5 +61,5 @@ def test_json_round_trip(tmp_path) -> None:
 
 def test_bad_geometry_file_is_a_data_error(tmp_path) -> None:
     (tmp_path / "g.json").write_text('{"site": "x"}')
-    with pytest.raises(DataError, match="g.json: not a site geometry"):
+    with pytest.raises(DataError, match=r"g\.json: not a site geometry"):
         SiteGeometry.from_json(tmp_path / "g.json")

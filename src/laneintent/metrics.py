@@ -103,7 +103,7 @@ def adopted_metrics(y_true: np.ndarray, y_pred: np.ndarray, ttlc: np.ndarray,
 
 
 def brier_score(y_true: np.ndarray, proba: np.ndarray) -> float:
-    """Multiclass Brier score: mean over samples of ``sum_k (p_k - [y = k])^2``; ``proba (N, K)``."""
+    """Multiclass Brier score: mean over samples of ``sum_k (p_k - [y = k])^2``, ``(N, K)``."""
     proba = np.asarray(proba, dtype=float)
     onehot = np.eye(proba.shape[1])[np.asarray(y_true, dtype=np.int64)]
     return float(np.mean(np.sum((proba - onehot) ** 2, axis=1)))
