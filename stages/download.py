@@ -42,6 +42,17 @@ def recordings_for(site: str, config: DownloadConfig, seed: int,
     return ngsim_geometry(site), ngsim.read_local(Path(config.path), site)
 
 
+def site_totals(per_recording: dict[str, dict[str, float]]) -> dict[str, float]:
+    """Sums over a site's recordings, and lane changes per vehicle over all of them."""
+    summed = ("rows", "vehicles", "lane_changes_left", "lane_changes_right",
+              "duplicate_rows_dropped")
+    total = {key: sum(r.get(key, 0) for r in per_recording.values()) for key in summed}
+    changes = total["lane_changes_left"] + total["lane_changes_right"]
+    total["lane_changes_per_vehicle"] = round(changes / total["vehicles"], 4) if total[
+        "vehicles"] else 0.0
+    return total
+
+
 @app.command()
 def main(
     out: Path = typer.Option(Path("data/raw"), help="Output directory of trajectory tables."),
@@ -65,19 +76,22 @@ def main(
                 site_dir = staging / site
                 site_dir.mkdir(parents=True)
                 geometry.to_json(site_dir / "geometry.json")
-                site_report: dict[str, object] = {}
+                per_recording: dict[str, dict[str, float]] = {}
                 for rec in recordings:
                     write_parquet(rec.table, site_dir / f"{rec.recording}.parquet")
                     figures = trajectory_figures(rec.table, geometry)
-                    site_report[rec.recording] = {**figures, **dict(rec.repairs),
-                                                  **dict(rec.figures)}
+                    per_recording[rec.recording] = {**figures, **dict(rec.repairs),
+                                                    **dict(rec.figures)}
                     typer.echo(f"{site}/{rec.recording}: {figures['rows']} rows, "
                                f"{figures['vehicles']} vehicles, "
                                f"{figures['lane_changes_left']} LCL / "
                                f"{figures['lane_changes_right']} LCR", err=True)
                 shutil.rmtree(staging / f".work-{site}", ignore_errors=True)
-                site_report["wall_s"] = round(time.perf_counter() - started, 2)
-                report["sites"][site] = site_report  # type: ignore[index]
+                report["sites"][site] = {  # type: ignore[index]
+                    "recordings": per_recording,
+                    "total": site_totals(per_recording),
+                    "wall_s": round(time.perf_counter() - started, 2),
+                }
             if out.exists():
                 shutil.rmtree(out)
             staging.rename(out)

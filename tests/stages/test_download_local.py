@@ -60,7 +60,8 @@ def test_local_source_writes_parquet_and_metrics(tmp_path: Path) -> None:
     assert table.column("local_x").to_pylist()[:2] == pytest.approx([3.6576, 3.596640])
     assert table.column("speed").to_pylist() == pytest.approx([15.24] * 40)
     report = json.loads(metrics.read_text())
-    figures = report["sites"]["us101"][RECORDING]
+    figures = report["sites"]["us101"]["recordings"][RECORDING]
+    assert report["sites"]["us101"]["total"]["lane_changes_per_vehicle"] == 0.5
     assert report["source"] == "local"
     assert figures["rows"] == 40
     assert figures["vehicles"] == 2
@@ -78,7 +79,7 @@ def test_ngsim_source_against_a_loopback_portal(tmp_path: Path) -> None:
             "cache_dir": str(tmp_path / "cache")}}, ["us101"])
         result, out, metrics = invoke(tmp_path, params)
     assert result.exit_code == 0, result.output
-    report = json.loads(metrics.read_text())["sites"]["us101"]
+    report = json.loads(metrics.read_text())["sites"]["us101"]["recordings"]
     for recording, expected in zip(["0750am-0805am", "0805am-0820am", "0820am-0835am"],
                                    periods, strict=True):
         check_table(pq.read_table(out / "us101" / f"{recording}.parquet"), expected)

@@ -1,0 +1,64 @@
+"""``report`` stage: ``metrics/report.md``, the paper's tables beside ours.
+
+Reads the metrics JSON files the other stages wrote; says plainly whether the data was
+simulated.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import typer
+
+from laneintent.artifacts import write_text
+from laneintent.errors import DataError
+from laneintent.report import build_report
+from stages._common import run_stage
+
+app = typer.Typer(add_completion=False, help=__doc__)
+
+
+def _read(path: Path | None) -> dict[str, Any] | None:
+    if path is None:
+        return None
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise DataError("metrics file not found (run its stage first)", path=path) from None
+    except json.JSONDecodeError as exc:
+        raise DataError(f"not valid JSON: {exc}", path=path) from None
+
+
+@app.command()
+def main(
+    download: Path = typer.Option(Path("metrics/download.json")),
+    preprocess: Path = typer.Option(Path("metrics/preprocess.json")),
+    evaluate: Path = typer.Option(Path("metrics/evaluate.json")),
+    generalize: Path | None = typer.Option(None),
+    baselines: Path | None = typer.Option(None),
+    imbalance: Path | None = typer.Option(None),
+    figure: list[str] = typer.Option([], help="Figure paths relative to the report."),
+    out: Path = typer.Option(Path("metrics/report.md")),
+) -> None:
+    """Write the Markdown report from the pipeline's metrics."""
+
+    def run() -> None:
+        source = _read(download)["source"]  # type: ignore[index]
+        text = build_report(
+            source=source,
+            preprocess=_read(preprocess),
+            evaluate=_read(evaluate),
+            generalize=_read(generalize),
+            baselines=_read(baselines),
+            imbalance=_read(imbalance),
+            figures=tuple(figure),
+        )
+        write_text(text, out)
+
+    run_stage(run)
+
+
+if __name__ == "__main__":
+    app()
