@@ -23,7 +23,7 @@ def test_repository_params_parse_and_match_defaults_where_given() -> None:
     [
         ({"source": "web"}, "download.source = 'web': expected one of 'sim', 'ngsim', 'local'"),
         ({"sim": {"duration_s": 0}}, "download.sim.duration_s = 0.0: must be > 0"),
-        ({"sim": {"ramp_share": 1.5}}, "download.sim.ramp_share = 1.5: must be <= 1"),
+        ({"sim": {"us101_ramp_share": 1.5}}, "download.sim.us101_ramp_share = 1.5: must be <= 1"),
         ({"sim": {"tracking_noise": "yes"}}, "download.sim.tracking_noise = 'yes': expected bool"),
         ({"sim": {"demand_veh_per_h": [100, -1]}}, "download.sim.demand_veh_per_h = (100.0, -1.0)"),
         ({"colour": 1}, "download.colour: unknown key (allowed: source, path, sim, portal)"),
