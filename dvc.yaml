@@ -11,6 +11,7 @@ stages:
       - src/laneintent/lanechanges.py
       - src/laneintent/artifacts.py
       - src/laneintent/sources
+      - src/laneintent/errors.py
     params:
       - base.seed
       - base.sites
@@ -20,3 +21,269 @@ stages:
     metrics:
       - metrics/download.json:
           cache: false
+  preprocess:
+    cmd: python -m stages.preprocess --raw data/raw --out data/windows --metrics metrics/preprocess.json --params params.yaml
+    deps:
+      - stages/preprocess.py
+      - stages/_common.py
+      - src/laneintent/artifacts.py
+      - src/laneintent/config.py
+      - src/laneintent/errors.py
+      - src/laneintent/labels.py
+      - src/laneintent/lanechanges.py
+      - src/laneintent/schema.py
+      - src/laneintent/sites.py
+      - src/laneintent/split.py
+      - src/laneintent/windows.py
+      - data/raw
+    params:
+      - base.seed
+      - base.sites
+      - preprocess
+    outs:
+      - data/windows
+    metrics:
+      - metrics/preprocess.json:
+          cache: false
+  baselines:
+    cmd: python -m stages.baselines --windows data/windows --baselines-out metrics/baselines.json --imbalance-out metrics/imbalance.json --params params.yaml
+    deps:
+      - stages/baselines.py
+      - stages/_common.py
+      - stages/_models.py
+      - src/laneintent/artifacts.py
+      - src/laneintent/artifacts_models.py
+      - src/laneintent/config.py
+      - src/laneintent/encoder.py
+      - src/laneintent/ensemble.py
+      - src/laneintent/errors.py
+      - src/laneintent/evaluation.py
+      - src/laneintent/imbalance.py
+      - src/laneintent/labels.py
+      - src/laneintent/lanechanges.py
+      - src/laneintent/metrics.py
+      - src/laneintent/modelling.py
+      - src/laneintent/models
+      - src/laneintent/protocol.py
+      - src/laneintent/schema.py
+      - src/laneintent/sites.py
+      - src/laneintent/split.py
+      - src/laneintent/svm.py
+      - src/laneintent/training.py
+      - src/laneintent/windows.py
+      - data/windows
+    params:
+      - base.seed
+      - base.sites
+      - baselines
+      - evaluate.critical_ttlc_s
+      - evaluate.bootstrap_resamples
+      - evaluate.bootstrap_level
+    metrics:
+      - metrics/baselines.json:
+          cache: false
+      - metrics/imbalance.json:
+          cache: false
+  train_ae:
+    cmd: python -m stages.train_ae --windows data/windows --out models/ae --live metrics/train_ae --params params.yaml
+    deps:
+      - stages/train_ae.py
+      - stages/_common.py
+      - stages/_models.py
+      - src/laneintent/artifacts_models.py
+      - src/laneintent/artifacts.py
+      - src/laneintent/config.py
+      - src/laneintent/encoder.py
+      - src/laneintent/ensemble.py
+      - src/laneintent/errors.py
+      - src/laneintent/labels.py
+      - src/laneintent/lanechanges.py
+      - src/laneintent/modelling.py
+      - src/laneintent/models/autoencoder.py
+      - src/laneintent/schema.py
+      - src/laneintent/sites.py
+      - src/laneintent/split.py
+      - src/laneintent/training.py
+      - src/laneintent/windows.py
+      - data/windows
+    params:
+      - base.seed
+      - base.sites
+      - train_ae
+    outs:
+      - models/ae
+    metrics:
+      - metrics/train_ae/metrics.json:
+          cache: false
+    plots:
+      - metrics/train_ae/plots/metrics:
+          cache: false
+  train_mcbe:
+    cmd: python -m stages.train_mcbe --windows data/windows --ae models/ae --out models/mcbe --metrics metrics/train_mcbe.json --params params.yaml
+    deps:
+      - stages/train_mcbe.py
+      - stages/_common.py
+      - stages/_models.py
+      - src/laneintent/predictor.py
+      - src/laneintent/artifacts_models.py
+      - src/laneintent/svm.py
+      - src/laneintent/artifacts.py
+      - src/laneintent/config.py
+      - src/laneintent/encoder.py
+      - src/laneintent/ensemble.py
+      - src/laneintent/errors.py
+      - src/laneintent/labels.py
+      - src/laneintent/lanechanges.py
+      - src/laneintent/modelling.py
+      - src/laneintent/models/autoencoder.py
+      - src/laneintent/schema.py
+      - src/laneintent/sites.py
+      - src/laneintent/split.py
+      - src/laneintent/training.py
+      - src/laneintent/windows.py
+      - data/windows
+      - models/ae
+    params:
+      - base.seed
+      - base.sites
+      - preprocess
+      - train_ae
+      - mcbe
+    outs:
+      - models/mcbe
+    metrics:
+      - metrics/train_mcbe.json:
+          cache: false
+  evaluate:
+    cmd: python -m stages.evaluate --windows data/windows --ae models/ae --mcbe models/mcbe --metrics metrics/evaluate.json --plots metrics/plots --params params.yaml
+    deps:
+      - stages/evaluate.py
+      - stages/_common.py
+      - stages/_models.py
+      - src/laneintent/artifacts_models.py
+      - src/laneintent/svm.py
+      - src/laneintent/evaluation.py
+      - src/laneintent/metrics.py
+      - src/laneintent/plots.py
+      - src/laneintent/artifacts.py
+      - src/laneintent/config.py
+      - src/laneintent/encoder.py
+      - src/laneintent/ensemble.py
+      - src/laneintent/errors.py
+      - src/laneintent/labels.py
+      - src/laneintent/lanechanges.py
+      - src/laneintent/modelling.py
+      - src/laneintent/models/autoencoder.py
+      - src/laneintent/schema.py
+      - src/laneintent/sites.py
+      - src/laneintent/split.py
+      - src/laneintent/training.py
+      - src/laneintent/windows.py
+      - data/windows
+      - models/ae
+      - models/mcbe
+    params:
+      - base.seed
+      - base.sites
+      - train_ae
+      - mcbe
+      - evaluate
+    outs:
+      - metrics/plots/metrics_vs_members.png:
+          cache: false
+      - metrics/plots/lc_probability_vs_ttlc.png:
+          cache: false
+      - metrics/plots/confusion.png:
+          cache: false
+      - metrics/plots/reliability.png:
+          cache: false
+    metrics:
+      - metrics/evaluate.json:
+          cache: false
+    plots:
+      - metrics/plots/by_members.csv:
+          cache: false
+      - metrics/plots/detection.csv:
+          cache: false
+      - metrics/plots/reliability.csv:
+          cache: false
+      - metrics/plots/confusion.csv:
+          cache: false
+  generalize:
+    cmd: python -m stages.generalize --windows data/windows --metrics metrics/generalize.json --params params.yaml
+    deps:
+      - stages/generalize.py
+      - stages/_common.py
+      - stages/_models.py
+      - src/laneintent/artifacts_models.py
+      - src/laneintent/svm.py
+      - src/laneintent/evaluation.py
+      - src/laneintent/metrics.py
+      - src/laneintent/artifacts.py
+      - src/laneintent/config.py
+      - src/laneintent/encoder.py
+      - src/laneintent/ensemble.py
+      - src/laneintent/errors.py
+      - src/laneintent/labels.py
+      - src/laneintent/lanechanges.py
+      - src/laneintent/modelling.py
+      - src/laneintent/models/autoencoder.py
+      - src/laneintent/schema.py
+      - src/laneintent/sites.py
+      - src/laneintent/split.py
+      - src/laneintent/training.py
+      - src/laneintent/windows.py
+      - data/windows
+    params:
+      - base.seed
+      - base.sites
+      - train_ae
+      - mcbe
+      - evaluate
+      - generalize
+    metrics:
+      - metrics/generalize.json:
+          cache: false
+  report:
+    cmd: python -m stages.report --download metrics/download.json --preprocess metrics/preprocess.json --evaluate metrics/evaluate.json --generalize metrics/generalize.json --baselines metrics/baselines.json --imbalance metrics/imbalance.json --figure plots/metrics_vs_members.png --figure plots/lc_probability_vs_ttlc.png --figure plots/confusion.png --figure plots/reliability.png --out metrics/report.md
+    deps:
+      - stages/report.py
+      - stages/_common.py
+      - src/laneintent/artifacts.py
+      - src/laneintent/config.py
+      - src/laneintent/errors.py
+      - src/laneintent/paper.py
+      - src/laneintent/report.py
+      - metrics/download.json
+      - metrics/preprocess.json
+      - metrics/evaluate.json
+      - metrics/generalize.json
+      - metrics/baselines.json
+      - metrics/imbalance.json
+    outs:
+      - metrics/report.md:
+          cache: false
+
+plots:
+  - metrics/train_ae/plots/metrics:
+      x: step
+  - Multiclass performance vs base learners:
+      template: linear
+      x: n_members
+      y:
+        metrics/plots/by_members.csv: [LCL_recall, LK_recall, LCR_recall, accuracy, adopted_f1]
+  - LC probability vs TTLC:
+      template: linear
+      x: ttlc_s
+      y:
+        metrics/plots/detection.csv: [member_mean, ensemble_mean]
+  - Reliability:
+      template: scatter
+      x: confidence
+      y:
+        metrics/plots/reliability.csv: accuracy
+  - Confusion:
+      template: confusion
+      x: actual
+      y:
+        metrics/plots/confusion.csv: predicted

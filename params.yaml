@@ -6,20 +6,35 @@ base:
 download:
   source: sim             # sim (SUMO, offline) | ngsim (US DOT portal) | local (files you have)
   path: ""                # local: directory/file with trajectories-*.txt, portal CSV or site zips
-  sim:
-    duration_s: 120.0     # recorded seconds per recording (NGSIM: 900)
+  sim:                    # SUMO sublane model; defaults calibrated to NGSIM (REFERENCE.md)
+    duration_s: 200.0     # recorded seconds per recording (NGSIM: 900)
     warmup_s: 60.0        # simulated before recording starts, so the road is filled
     demand_veh_per_h: [5000.0, 6500.0, 8000.0]   # mainline inflow: mild, moderate, heavy
-    ramp_share: 0.08
+    us101_ramp_share: 0.04    # on-ramp inflow / mainline inflow
+    us101_exit_share: 0.04    # share of traffic leaving by the US-101 off-ramp
+    i80_ramp_share: 0.08
+    ramp_spread_share: 0.3    # ramp traffic bound for a random lane downstream
+    main_spread_share: 0.04   # through traffic bound for a random lane downstream
     truck_share: 0.03
     motorcycle_share: 0.01
-    lateral_resolution_m: 0.4
-    lc_sigma: 0.25
-    lc_speed_gain: 0.15
-    lc_keep_right: 0.1
-    max_speed_lat_m_s: 1.0
+    lateral_resolution_m: 0.4 # sublane width (--lateral-resolution)
+    lc_sigma: 0.65            # lateral wander of lane keepers (lcSigma)
+    lc_speed_gain: 0.01       # SL2015 eagerness parameters (SUMO defaults give ~1 LC/vehicle)
+    lc_keep_right: 0.8
+    lc_strategic: 4.0
+    lc_cooperative: 1.0
+    lc_sublane: 1.0
+    lc_assertive: 2.0
+    lc_impatience: 0.5
+    lc_lane_discipline: 0.0
+    lc_accel_lat_m_s2: 1.0    # lateral acceleration bound: S-shaped changes
+    max_speed_lat_m_s: 1.0    # lateral speed bound: a change takes ~4 s
+    action_step_s: 0.1        # drivers' decision interval
+    upstream_m: 300.0         # road before the recorded section
+    downstream_m: 120.0       # road after it
+    parallel_runs: 3          # SUMO processes at once (capped at the CPU count)
     tracking_noise: true
-    noise_lateral_m: 0.15
+    noise_lateral_m: 0.2      # position noise std, applied before lane ids are read off
     noise_longitudinal_m: 0.3
   portal:
     base_url: https://data.transportation.gov
@@ -29,3 +44,145 @@ download:
     backoff_s: 2.0
     timeout_s: 120.0
     cache_dir: data/portal_cache
+
+preprocess:
+  history_frames: 40          # 4 s of history at 10 Hz (paper §III-A)
+  downsample: 2               # keep every 2nd frame, last one included -> 20 time steps
+  horizon_s: 4.0              # LC when the lane differs this long after the last history frame
+  lk_ttlc_s: 6.0              # TTLC stored for lane-keeping windows
+  lc_stride_frames: 1         # one LC window per frame before each change: TTLC 0.1, 0.2, ... 4.0
+  lk_stride_frames: 2         # LK windows every 0.2 s of lane keeping (1 = the authors' effective step)
+  lk_keep: 0.5                # random share of LK windows kept (the paper halves its LKs)
+  min_dwell_s: 0.5            # lane-id runs shorter than this are tracking flicker
+  sv_range_m: 100.0           # surrounding vehicles further along the road become synthetic
+  synthetic_ahead_m: 100.0    # synthetic preceding vehicles: this far ahead ...
+  synthetic_behind_m: -35.0   # ... synthetic following vehicles: this far behind ...
+  synthetic_beside_m: 0.0     # ... synthetic immediate neighbours: this far along the road ...
+  synthetic_lateral_lanes: 1.0  # ... and this many lane widths to the side (neighbour lanes)
+  smoothing:
+    method: none              # none (paper) | savgol (Savitzky-Golay on the lateral track)
+    window: 11                # savgol: frames (odd)
+    order: 2                  # savgol: polynomial order
+  test_fraction: 0.25         # vehicle-disjoint test split (per recording, seeded by base.seed)
+  workers: 2                  # threads building windows
+  row_group_windows: 32768    # windows per Parquet row group (and per unit of work)
+  compression: zstd           # none | snappy | lz4 | zstd (Parquet codec of the window files)
+  feature_layout: binary      # binary: one fixed-size column of row-major (20, 36) float32 | columns: 720 float columns
+
+train_ae:
+  # Small by default so `dvc repro` fits a 2-core laptop; the paper: embedding 512 (chosen from
+  # 64/128/256/512), batch 256, AdamW lr 1e-4, clip 0.25, up to 100 epochs, patience 25.
+  model:
+    n_features: 36
+    seq_len: 20
+    embedding: 64
+    layers: 1
+    linear_bottleneck: true   # the authors' extra linear E -> E after the encoder LSTM
+    decoder_width: 2          # decoder LSTM hidden size = 2 x embedding (authors)
+    dropout: 0.0
+  training:
+    epochs: 10
+    batch_size: 256
+    learning_rate: 0.003
+    weight_decay: 0.01
+    grad_clip_norm: 0.25
+    patience: 4
+    validation_fraction: 0.1  # of the training vehicles, for early stopping
+    device: auto              # CUDA when available
+  max_windows: 12000          # random training subset for the AE (0 = all windows, as the paper)
+
+mcbe:
+  n_estimators: 5             # base learners (paper: up to 20; gains flatten after 5)
+  encoder_placement: shared   # shared (one AE from train_ae) | per_learner (Algorithm 1: one AE per member)
+  static_features: true       # AE-SVM* (encoding + 7 one-hot static features) vs AE-SVM
+  n_jobs: 1
+  svm:
+    kind: linear_primal       # linear_primal (fast, paper scale) | svc_linear (the authors' libsvm SVC)
+    C: 1.0
+    calibration_cv: 5
+
+evaluate:
+  critical_ttlc_s: 1.5        # an LC predicted as LK is a (critical) FN only up to this TTLC
+  ttlc_bin_s: 0.1
+  horizon_s: 4.0              # = preprocess.horizon_s
+  calibration_bins: 10
+  bootstrap_resamples: 1000
+  bootstrap_level: 0.95
+
+baselines:
+  # The paper's undersampling protocol (§IV-A, Table "Baseline performance") and the imbalance
+  # comparators. Small by default (about 2 min on 2 cores); the paper: encoder.embedding 512,
+  # epochs 100 with patience 25, encoder lr 1e-4, svm.kind svc_linear, encoder_windows 0 (all).
+  lc_stride_frames: 5         # "sparse" LCs: keep LC windows at TTLC 0.1, 0.6, 1.1, ... s
+  vcnn:                       # V-CNN: one Conv1d over the TV's 4 features (the authors' sizes)
+    seq_len: 20
+    channels: 4
+    kernel_size: 5
+    head:                     # MLP 128-64-32-3, BatchNorm on the first two, RReLU, dropout
+      hidden: [128, 64, 32]
+      batch_norm: [true, true, false]
+      dropout: [0.5, 0.15, 0.0]
+      activation: rrelu       # rrelu | prelu | relu
+  sp_lstm:                    # SP-LSTM: LSTM encoders + Social-LSTM pooling of the 8 SV slots
+    seq_len: 20
+    tv_hidden: 32
+    sv_hidden: 8
+    social: 32
+    head:
+      hidden: [128, 64, 32]
+      batch_norm: [true, true, false]
+      dropout: [0.5, 0.15, 0.0]
+      activation: rrelu
+  sp_cnn:                     # SP-CNN: the same with Conv1d encoders
+    seq_len: 20
+    channels: 16
+    kernel_size: 5
+    tv_hidden: 32
+    sv_hidden: 16
+    social: 32
+    head:
+      hidden: [128, 64, 32]
+      batch_norm: [true, true, false]
+      dropout: [0.5, 0.15, 0.0]
+      activation: rrelu
+  training:                   # the networks: cross-entropy, AdamW lr 1e-4 (paper), clip 0.25
+    epochs: 40
+    batch_size: 256
+    learning_rate: 0.0001
+    weight_decay: 0.01
+    grad_clip_norm: 0.25
+    patience: 10
+    validation_fraction: 0.1  # of the training vehicles, for early stopping
+    device: auto
+  encoder:                    # AE-SVM / AE-SVM* and the comparators' autoencoder
+    n_features: 36
+    seq_len: 20
+    embedding: 16
+    layers: 1
+    linear_bottleneck: true
+    decoder_width: 2
+    dropout: 0.0
+  encoder_training:
+    epochs: 8
+    batch_size: 256
+    learning_rate: 0.001
+    weight_decay: 0.01
+    grad_clip_norm: 0.25
+    patience: 3
+    validation_fraction: 0.1
+    device: auto
+  svm:
+    kind: linear_primal       # linear_primal (fast) | svc_linear (the authors' libsvm SVC)
+    C: 1.0
+    calibration_cv: 5
+  imbalance:
+    encoder_windows: 4000     # random training windows the comparators' autoencoder learns from (0 = all)
+    static_features: true     # comparators see encoding + 7 static one-hot features (AE-SVM*)
+    members: [5, 20]          # ensemble sizes of EasyEnsemble, BalancedBagging and MCBE
+    smote_neighbours: 5
+    n_jobs: 1
+  torch_threads: 1            # torch CPU threads (0 = torch's default); 1 is fastest for these small nets
+
+generalize:
+  n_estimators: 5             # ensemble size of AE-SVM5 / AE-SVM5* (paper: 5)
+  target_split: all           # all windows of the other site | only its test vehicles

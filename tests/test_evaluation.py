@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from laneintent.evaluation import EvaluationSettings, ensemble_proba, evaluate_members
+from laneintent.evaluation import EvaluateConfig, ensemble_proba, evaluate_members
 from laneintent.metrics import multiclass_metrics
 
 
@@ -19,7 +19,7 @@ def _scene(seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarra
 
 def test_by_members_prefixes_match_direct_computation() -> None:
     y, proba, ttlc, groups = _scene()
-    settings = EvaluationSettings(bootstrap_resamples=50)
+    settings = EvaluateConfig(bootstrap_resamples=50)
     out = evaluate_members(y, proba, ttlc, groups, settings, seed=1)
     assert [row["n_members"] for row in out["by_members"]] == [1, 2, 3, 4]
     first = multiclass_metrics(y, proba[0].argmax(axis=1))
@@ -34,7 +34,7 @@ def test_by_members_prefixes_match_direct_computation() -> None:
 
 def test_same_seed_same_result_and_member_choice_follows_seed() -> None:
     y, proba, ttlc, groups = _scene()
-    settings = EvaluationSettings(bootstrap_resamples=30)
+    settings = EvaluateConfig(bootstrap_resamples=30)
     a = evaluate_members(y, proba, ttlc, groups, settings, seed=3)
     b = evaluate_members(y, proba, ttlc, groups, settings, seed=3)
     assert a == b

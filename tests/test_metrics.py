@@ -92,6 +92,13 @@ def test_detection_curve_bins_by_upper_edge_and_earliest_crossing() -> None:
     assert earliest_detection_s(curve) == pytest.approx(0.2)
 
 
+def test_float32_ttlc_of_whole_frames_fall_in_their_own_bins() -> None:
+    ttlc = np.round(np.arange(1, 41) * 0.1, 1).astype(np.float32)
+    y = np.zeros(40, dtype=int)
+    proba = np.tile([1.0, 0.0, 0.0], (40, 1))
+    assert detection_curve(y, proba, ttlc)["count"] == [1] * 40
+
+
 def test_bootstrap_is_deterministic_for_a_seed_and_brackets_the_estimate() -> None:
     rng = np.random.default_rng(1)
     correct = rng.random(400) < 0.7

@@ -145,29 +145,85 @@ class BaseConfig:
 
 @dataclass(frozen=True)
 class SimConfig:
-    """SUMO simulation of both sites (``download.source = sim``).
+    """SUMO simulation of both sites (``download.source = sim``; :mod:`laneintent.sources.sim`).
 
-    Three recordings per site with rising demand (mild, moderate, heavy congestion), as NGSIM's
-    three 15-minute periods. ``demand_veh_per_h`` gives the mainline inflow of the three
-    recordings; ramp flows are ``ramp_share`` of it.
+    Three recordings per site with rising demand (mild, moderate, heavy), as NGSIM's three
+    15-minute periods: ``demand_veh_per_h`` is the mainline inflow of each. Defaults are
+    calibrated to NGSIM (REFERENCE.md): about 0.15-0.25 lane changes per vehicle, left changes
+    dominating on I-80 (ramp traffic moving left), relatively more right changes on US-101
+    (traffic heading for the off-ramp), lane keepers' median lateral std near 0.3 m.
+
+    Traffic: ``us101_ramp_share`` / ``i80_ramp_share`` = on-ramp inflow as a share of the
+    mainline inflow; ``us101_exit_share`` = share of the traffic that leaves by the US-101
+    off-ramp; ``ramp_spread_share`` / ``main_spread_share`` = share of the ramp / through
+    traffic bound for a random lane at the road's end (destinations further on), the rest has
+    no lane goal. ``truck_share``, ``motorcycle_share``: NGSIM classes 3 and 1; the rest are
+    automobiles.
+
+    Lane changing (SUMO's SL2015 sublane model, vType attributes): ``lateral_resolution_m``
+    (``--lateral-resolution``), ``lc_sigma`` (``lcSigma``: lateral wander of lane keepers),
+    ``lc_speed_gain``, ``lc_keep_right``, ``lc_strategic``, ``lc_cooperative``,
+    ``lc_sublane``, ``lc_assertive``, ``lc_impatience``, ``lc_lane_discipline``,
+    ``lc_accel_lat_m_s2`` (``lcAccelLat``) and ``max_speed_lat_m_s`` (``maxSpeedLat``; with
+    the lateral acceleration bound it makes a change an S-shaped move over ~4 s).
+    ``action_step_s``: drivers' decision interval (``--default.action-step-length``).
+
+    Road and runs: ``upstream_m`` / ``downstream_m`` of road before / after the recorded
+    section; ``parallel_runs``: SUMO processes at once (at most the CPU count).
+
+    Tracking noise (``tracking_noise``): total standard deviation of the position noise
+    added before lane ids are read off, lateral and longitudinal (smooth part + jitter).
     """
 
-    duration_s: float = field(default=120.0, metadata=_range(gt=0, max=3600))
+    duration_s: float = field(default=200.0, metadata=_range(gt=0, max=3600))
     warmup_s: float = field(default=60.0, metadata=_range(min=0, max=3600))
     demand_veh_per_h: tuple[float, ...] = field(
-        default=(5000.0, 6500.0, 8000.0), metadata=_range(gt=0)
+        default=(5000.0, 6500.0, 8000.0), metadata=_range(gt=0, max=20000)
     )
-    ramp_share: float = field(default=0.08, metadata=_range(min=0, max=1))
+    us101_ramp_share: float = field(default=0.04, metadata=_range(min=0, max=1))
+    us101_exit_share: float = field(default=0.04, metadata=_range(min=0, max=1))
+    i80_ramp_share: float = field(default=0.08, metadata=_range(min=0, max=1))
+    ramp_spread_share: float = field(default=0.3, metadata=_range(min=0, max=1))
+    main_spread_share: float = field(default=0.04, metadata=_range(min=0, max=1))
     truck_share: float = field(default=0.03, metadata=_range(min=0, max=1))
     motorcycle_share: float = field(default=0.01, metadata=_range(min=0, max=1))
     lateral_resolution_m: float = field(default=0.4, metadata=_range(gt=0, max=3.7))
-    lc_sigma: float = field(default=0.25, metadata=_range(min=0, max=1))
-    lc_speed_gain: float = field(default=0.15, metadata=_range(min=0))
-    lc_keep_right: float = field(default=0.1, metadata=_range(min=0))
+    lc_sigma: float = field(default=0.65, metadata=_range(min=0, max=1))
+    lc_speed_gain: float = field(default=0.01, metadata=_range(min=0))
+    lc_keep_right: float = field(default=0.8, metadata=_range(min=0))
+    lc_strategic: float = field(default=4.0, metadata=_range(min=0))
+    lc_cooperative: float = field(default=1.0, metadata=_range(min=0, max=1))
+    lc_sublane: float = field(default=1.0, metadata=_range(min=0))
+    lc_assertive: float = field(default=2.0, metadata=_range(gt=0))
+    lc_impatience: float = field(default=0.5, metadata=_range(min=-1, max=1))
+    lc_lane_discipline: float = field(default=0.0, metadata=_range(min=0))
+    lc_accel_lat_m_s2: float = field(default=1.0, metadata=_range(gt=0, max=10))
     max_speed_lat_m_s: float = field(default=1.0, metadata=_range(gt=0, max=5))
+    action_step_s: float = field(default=0.1, metadata=_range(gt=0, max=2))
+    upstream_m: float = field(default=300.0, metadata=_range(min=100, max=5000))
+    downstream_m: float = field(default=120.0, metadata=_range(min=60, max=5000))
+    parallel_runs: int = field(default=3, metadata=_range(min=1, max=16))
     tracking_noise: bool = True
-    noise_lateral_m: float = field(default=0.15, metadata=_range(min=0, max=2))
+    noise_lateral_m: float = field(default=0.2, metadata=_range(min=0, max=2))
     noise_longitudinal_m: float = field(default=0.3, metadata=_range(min=0, max=5))
+
+    def __post_init__(self) -> None:
+        if len(self.demand_veh_per_h) != 3:
+            raise ConfigError(
+                f"params: download.sim.demand_veh_per_h = {list(self.demand_veh_per_h)}: "
+                "expected 3 values (mild, moderate, heavy recording)"
+            )
+        if self.truck_share + self.motorcycle_share > 1.0:
+            raise ConfigError(
+                "params: download.sim.truck_share + motorcycle_share = "
+                f"{self.truck_share + self.motorcycle_share}: must be <= 1"
+            )
+        steps = self.action_step_s / 0.1
+        if abs(steps - round(steps)) > 1e-9:
+            raise ConfigError(
+                f"params: download.sim.action_step_s = {self.action_step_s}: must be a "
+                "multiple of the 0.1 s step"
+            )
 
 
 @dataclass(frozen=True)
@@ -192,3 +248,388 @@ class DownloadConfig:
     """``local`` source: a directory or file with the original NGSIM files or portal CSV."""
     sim: SimConfig = field(default_factory=SimConfig)
     portal: PortalConfig = field(default_factory=PortalConfig)
+
+
+# ---------------------------------------------------------------------------------------------
+# models: LSTM autoencoder (train_ae) and Multiclass Balancing Ensemble (train_mcbe)
+
+
+@dataclass(frozen=True)
+class AutoencoderConfig:
+    """Architecture of the LSTM autoencoder (paper §III-C, Fig. 3).
+
+    Encoder: an LSTM over the ``n_features`` per time step whose final hidden state (top
+    layer) is the encoding of size ``embedding``, followed by a linear ``embedding → embedding``
+    layer when ``linear_bottleneck`` (as in the authors' code). Decoder: the encoding repeated
+    ``seq_len`` times → an LSTM of hidden size ``decoder_width x embedding`` (authors: 2) → a
+    linear layer back to ``n_features``. ``dropout`` acts between stacked LSTM layers only.
+    The paper tried ``embedding`` in {64, 128, 256, 512}; 512 was best.
+    """
+
+    n_features: int = field(default=36, metadata=_range(min=1))
+    seq_len: int = field(default=20, metadata=_range(min=1))
+    embedding: int = field(default=64, metadata=_range(min=1, max=4096))
+    layers: int = field(default=1, metadata=_range(min=1, max=8))
+    linear_bottleneck: bool = True
+    decoder_width: int = field(default=2, metadata=_range(min=1, max=8))
+    dropout: float = field(default=0.0, metadata=_range(min=0, lt=1))
+
+
+@dataclass(frozen=True)
+class TrainingConfig:
+    """The one torch training loop (:func:`laneintent.training.train_model`), paper §IV-A.
+
+    AdamW with ``learning_rate`` (paper 1e-4; the authors' AE notebook 1e-2) and
+    ``weight_decay``; gradients clipped to norm ``grad_clip_norm`` (paper 0.25) before every
+    update; mini-batches of ``batch_size`` (paper 256). ``validation_fraction`` of the training
+    windows (of the vehicles, when vehicle ids are given) is held out for early stopping: after
+    ``patience`` epochs without a better validation loss (authors: 25 of at most 100 epochs) the
+    loop stops and the best weights are restored. ``device``: ``auto`` = CUDA when available.
+    """
+
+    epochs: int = field(default=100, metadata=_range(min=1, max=100000))
+    batch_size: int = field(default=256, metadata=_range(min=1))
+    learning_rate: float = field(default=1e-4, metadata=_range(gt=0, max=10))
+    weight_decay: float = field(default=0.01, metadata=_range(min=0))
+    grad_clip_norm: float = field(default=0.25, metadata=_range(gt=0))
+    patience: int = field(default=25, metadata=_range(min=1))
+    validation_fraction: float = field(default=0.1, metadata=_range(min=0, lt=1))
+    device: Literal["auto", "cpu", "cuda"] = "auto"
+
+
+@dataclass(frozen=True)
+class AETrainConfig:
+    """``train_ae`` stage: the autoencoder's architecture and how it is trained.
+
+    ``max_windows`` caps the training windows of the ``shared`` autoencoder with a seeded
+    random subset (0 = all; the paper uses all): reconstruction is unsupervised and the LK
+    windows are many, so a subset keeps the default pipeline within its CPU budget.
+    """
+
+    model: AutoencoderConfig = field(default_factory=AutoencoderConfig)
+    training: TrainingConfig = field(default_factory=TrainingConfig)
+    max_windows: int = field(default=0, metadata=_range(min=0))
+
+
+@dataclass(frozen=True)
+class SVMConfig:
+    """The MCBE base classifier (:func:`laneintent.svm.make_svm`), paper §III-C.
+
+    ``kind``: ``svc_linear`` = the authors' linear-kernel libsvm ``SVC`` (cost grows about with
+    n², hours per member at paper scale); ``linear_primal`` = the same one-vs-one linear SVM
+    solved in the primal with a squared hinge (a minute or two per member at paper scale).
+    Both get Platt-sigmoid probabilities from ``calibration_cv``-fold cross-validation
+    (libsvm uses 5).
+    """
+
+    kind: Literal["svc_linear", "linear_primal"] = "linear_primal"
+    C: float = field(default=1.0, metadata=_range(gt=0))
+    calibration_cv: int = field(default=5, metadata=_range(min=2, max=20))
+
+
+@dataclass(frozen=True)
+class MCBEConfig:
+    """``train_mcbe`` stage: the Multiclass Balancing Ensemble (paper §III-D, Algorithm 1).
+
+    ``n_estimators`` base learners (β; paper up to 20), each trained on all minority windows
+    and a fresh random LK subset. ``encoder_placement``: ``shared`` = one autoencoder trained on
+    all training windows (``train_ae``), ``per_learner`` = each base learner trains its own
+    autoencoder on its own bag (Algorithm 1 and the authors' code). ``static_features``: append
+    the 7 one-hot static features to the encoding (AE-SVM★) or not (AE-SVM). Members train in
+    parallel on ``n_jobs`` processes (-1 = all cores).
+    """
+
+    n_estimators: int = field(default=5, metadata=_range(min=1, max=1000))
+    encoder_placement: Literal["shared", "per_learner"] = "shared"
+    static_features: bool = True
+    n_jobs: int = field(default=1, metadata=_range(min=-1))
+    svm: SVMConfig = field(default_factory=SVMConfig)
+
+
+# ---------------------------------------------------------------------------------------------
+# preprocess
+
+
+@dataclass(frozen=True)
+class SmoothingConfig:
+    """Optional smoothing of the lateral trajectory before features are taken.
+
+    ``none`` (the paper: noise is left to the model): ``v_y`` is the backward difference of
+    ``local_x``. ``savgol``: a causal Savitzky-Golay fit (a polynomial of ``order`` over the last
+    ``window`` frames, evaluated at the newest) gives the lateral position and, as its first
+    derivative, ``v_y`` (Altché & de La Fortelle use the centred filter, which would let a
+    window see frames after its prediction instant).
+    """
+
+    method: Literal["none", "savgol"] = "none"
+    window: int = field(default=11, metadata=_range(min=3, max=201))
+    order: int = field(default=2, metadata=_range(min=1, max=6))
+
+    def __post_init__(self) -> None:
+        if self.window % 2 == 0:
+            raise ConfigError(
+                f"params: preprocess.smoothing.window = {self.window}: must be odd"
+            )
+        if self.order >= self.window:
+            raise ConfigError(
+                f"params: preprocess.smoothing.order = {self.order}: must be < window "
+                f"({self.window})"
+            )
+
+
+@dataclass(frozen=True)
+class PreprocessConfig:
+    """``preprocess`` stage: labelled observation windows (paper §III-A/§III-B).
+
+    Times are in seconds and must be whole frames (0.1 s). ``history_frames`` of history are
+    downsampled by ``downsample`` keeping the last frame, giving
+    ``(history_frames - 1) // downsample + 1`` time steps (20 by default). A window is a lane
+    change when the lane ``horizon_s`` after its last frame differs from the lane at it; LC
+    windows are taken every ``lc_stride_frames`` frames before each lane change
+    (TTLC 0.1, 0.2, ... s), LK windows every ``lk_stride_frames`` frames of lane keeping, of which
+    a random ``lk_keep`` fraction is kept (the paper halves its LKs). LK windows carry
+    ``ttlc = lk_ttlc_s``. Lane-id runs shorter than ``min_dwell_s`` are tracking flicker.
+    Surrounding vehicles further than ``sv_range_m`` along the road, or absent, are replaced by
+    synthetic vehicles moving with the target: ``synthetic_ahead_m`` ahead in the preceding
+    slots, ``synthetic_behind_m`` (negative: behind) in the following slots,
+    ``synthetic_beside_m`` in the immediate-neighbour slots, and ``synthetic_lateral_lanes``
+    lane widths to the side in the neighbouring-lane slots (authors: +100 m, -35 m, 0 m, 1 lane).
+    ``test_fraction`` of each recording's vehicles form the test split. ``workers`` threads
+    build windows in parallel; ``row_group_windows`` windows form one Parquet row group (and the
+    unit of work); ``compression`` is the Parquet codec of the window files and
+    ``feature_layout`` how they store the 20 x 36 features (one binary column of row-major
+    float32, or 720 float columns; :func:`laneintent.schema.window_schema`).
+    """
+
+    history_frames: int = field(default=40, metadata=_range(min=2, max=600))
+    downsample: int = field(default=2, metadata=_range(min=1, max=100))
+    horizon_s: float = field(default=4.0, metadata=_range(gt=0, max=60))
+    lk_ttlc_s: float = field(default=6.0, metadata=_range(gt=0, max=600))
+    lc_stride_frames: int = field(default=1, metadata=_range(min=1, max=600))
+    lk_stride_frames: int = field(default=2, metadata=_range(min=1, max=6000))
+    lk_keep: float = field(default=0.5, metadata=_range(gt=0, max=1))
+    min_dwell_s: float = field(default=0.5, metadata=_range(min=0, max=60))
+    sv_range_m: float = field(default=100.0, metadata=_range(gt=0, max=1000))
+    synthetic_ahead_m: float = field(default=100.0, metadata=_range(min=0, max=1000))
+    synthetic_behind_m: float = field(default=-35.0, metadata=_range(min=-1000, max=0))
+    synthetic_beside_m: float = field(default=0.0, metadata=_range(min=-1000, max=1000))
+    synthetic_lateral_lanes: float = field(default=1.0, metadata=_range(min=0, max=10))
+    smoothing: SmoothingConfig = field(default_factory=SmoothingConfig)
+    test_fraction: float = field(default=0.25, metadata=_range(gt=0, lt=1))
+    workers: int = field(default=2, metadata=_range(min=1, max=64))
+    row_group_windows: int = field(default=32768, metadata=_range(min=1, max=10_000_000))
+    compression: Literal["none", "snappy", "lz4", "zstd"] = "zstd"
+    feature_layout: Literal["binary", "columns"] = "binary"
+
+    def __post_init__(self) -> None:
+        for name in ("horizon_s", "lk_ttlc_s", "min_dwell_s"):
+            value = getattr(self, name)
+            if abs(value * 10 - round(value * 10)) > 1e-6:
+                raise ConfigError(
+                    f"params: preprocess.{name} = {value!r}: must be a whole number of "
+                    "frames (a multiple of 0.1 s)"
+                )
+        if self.lk_ttlc_s <= self.horizon_s:
+            raise ConfigError(
+                f"params: preprocess.lk_ttlc_s = {self.lk_ttlc_s!r}: must be > horizon_s "
+                f"({self.horizon_s!r}), so LK windows cannot be mistaken for lane changes"
+            )
+
+    @property
+    def steps(self) -> int:
+        """Time steps per window after downsampling (last history frame kept)."""
+        return (self.history_frames - 1) // self.downsample + 1
+
+    @property
+    def horizon_frames(self) -> int:
+        return round(self.horizon_s * 10)
+
+    @property
+    def min_dwell_frames(self) -> int:
+        return round(self.min_dwell_s * 10)
+
+
+# ---------------------------------------------------------------------------------------------
+# baselines: the paper's comparison models and the imbalance comparators
+
+
+@dataclass(frozen=True)
+class MLPHeadConfig:
+    """The MLP classification head of the baseline networks (paper §IV-A, authors' notebooks).
+
+    Hidden layers of ``hidden`` widths, each ``Linear`` → optional ``BatchNorm1d``
+    (``batch_norm[i]``) → ``activation`` → ``Dropout(dropout[i])``, then a linear layer to the 3
+    class logits. The authors' V-CNN head: 128-64-32 with batch norm on the first two layers,
+    RReLU(1/10, 3/10) and dropout 0.5, 0.15, 0. Their AE-MLP head: 1024-256-64, batch norm,
+    PReLU, dropout 0.5/0.5/0.15.
+    """
+
+    hidden: tuple[int, ...] = field(default=(128, 64, 32), metadata=_range(min=1))
+    batch_norm: tuple[bool, ...] = (True, True, False)
+    dropout: tuple[float, ...] = field(default=(0.5, 0.15, 0.0), metadata=_range(min=0, lt=1))
+    activation: Literal["rrelu", "prelu", "relu"] = "rrelu"
+
+    def __post_init__(self) -> None:
+        if not (len(self.hidden) == len(self.batch_norm) == len(self.dropout)):
+            raise ConfigError(
+                f"params: baselines.<model>.head: hidden ({len(self.hidden)}), batch_norm "
+                f"({len(self.batch_norm)}) and dropout ({len(self.dropout)}) must have one "
+                "entry per hidden layer"
+            )
+
+
+@dataclass(frozen=True)
+class VanillaCNNConfig:
+    """V-CNN (paper §IV-A): not interaction-aware; one ``Conv1d`` over the TV's 4 features.
+
+    ``Conv1d(4 → channels, kernel_size, 'same' padding)`` over the ``seq_len`` time steps →
+    ReLU → flattened → :class:`MLPHeadConfig` head. The authors: 4 channels, kernel 5.
+    """
+
+    seq_len: int = field(default=20, metadata=_range(min=1))
+    channels: int = field(default=4, metadata=_range(min=1))
+    kernel_size: int = field(default=5, metadata=_range(min=1))
+    head: MLPHeadConfig = field(default_factory=MLPHeadConfig)
+
+    def __post_init__(self) -> None:
+        if self.kernel_size % 2 == 0:
+            raise ConfigError(f"params: baselines.vcnn.kernel_size = {self.kernel_size}: "
+                              "must be odd (same-length padding)")
+
+
+@dataclass(frozen=True)
+class SocialPoolingLSTMConfig:
+    """SP-LSTM (paper §IV-A): LSTM encoders of the TV and of each SV, social pooling, MLP head.
+
+    The TV's 4 features go through an LSTM of ``tv_hidden`` units; every surrounding vehicle's
+    4 relative features through one shared LSTM of ``sv_hidden`` units. The 8 final SV states,
+    in their fixed grid cells, are embedded by ``Linear(8 x sv_hidden → social)`` + ReLU (the
+    pooling of Alahi et al.'s Social LSTM); ``[TV state ‖ social embedding]`` feeds the head.
+    """
+
+    seq_len: int = field(default=20, metadata=_range(min=1))
+    tv_hidden: int = field(default=32, metadata=_range(min=1))
+    sv_hidden: int = field(default=8, metadata=_range(min=1))
+    social: int = field(default=32, metadata=_range(min=1))
+    head: MLPHeadConfig = field(default_factory=MLPHeadConfig)
+
+
+@dataclass(frozen=True)
+class SocialPoolingCNNConfig:
+    """SP-CNN (paper §IV-A): the SP-LSTM with 1-D CNN encoders instead of LSTMs.
+
+    Each encoder is ``Conv1d(4 → channels, kernel_size, 'same' padding)`` → ReLU → flattened →
+    ``Linear`` to ``tv_hidden`` (TV) or ``sv_hidden`` (shared over the SVs) → ReLU; pooling and
+    head as :class:`SocialPoolingLSTMConfig`.
+    """
+
+    seq_len: int = field(default=20, metadata=_range(min=1))
+    channels: int = field(default=16, metadata=_range(min=1))
+    kernel_size: int = field(default=5, metadata=_range(min=1))
+    tv_hidden: int = field(default=32, metadata=_range(min=1))
+    sv_hidden: int = field(default=16, metadata=_range(min=1))
+    social: int = field(default=32, metadata=_range(min=1))
+    head: MLPHeadConfig = field(default_factory=MLPHeadConfig)
+
+    def __post_init__(self) -> None:
+        if self.kernel_size % 2 == 0:
+            raise ConfigError(f"params: baselines.sp_cnn.kernel_size = {self.kernel_size}: "
+                              "must be odd (same-length padding)")
+
+
+@dataclass(frozen=True)
+class ImbalanceConfig:
+    """The imbalance comparators of the ``baselines`` stage (beyond the paper).
+
+    One autoencoder, fitted on ``encoder_windows`` training windows drawn at random from all
+    of them (0 = all), encodes every window; with ``static_features`` the 7 static one-hot
+    features are appended (AE-SVM★). The ensembles (EasyEnsemble, BalancedBagging, MCBE) are
+    scored with each count of ``members`` (paper: up to 20); their members train on ``n_jobs``
+    processes (-1 = all cores). ``smote_neighbours``: SMOTE's k.
+    """
+
+    encoder_windows: int = field(default=4000, metadata=_range(min=0))
+    static_features: bool = True
+    members: tuple[int, ...] = field(default=(5, 20), metadata=_range(min=1, max=1000))
+    smote_neighbours: int = field(default=5, metadata=_range(min=1, max=100))
+    n_jobs: int = field(default=1, metadata=_range(min=-1))
+
+    def __post_init__(self) -> None:
+        if not self.members:
+            raise ConfigError("params: baselines.imbalance.members: give at least one count")
+
+
+@dataclass(frozen=True)
+class BaselinesConfig:
+    """``baselines`` stage: the paper's undersampling protocol and the imbalance comparators.
+
+    Protocol (paper §IV-A, Table "Baseline performance"): both sites combined; lane-change
+    windows kept "sparsely", only those whose TTLC in frames is ``1 + k x lc_stride_frames``
+    (0.1 s, 0.6 s, ... with 5); training and test sets balanced by discarding LK windows at
+    random down to the mean LC class count, the discarded LK windows kept aside for "LK Rec.".
+    V-CNN, SP-LSTM and SP-CNN (``vcnn``, ``sp_lstm``, ``sp_cnn``) are trained with cross-entropy
+    by the shared loop (``training``: AdamW, paper lr 1e-4, clip 0.25, early stopping);
+    AE-SVM and AE-SVM★ are one autoencoder (``encoder``, trained by ``encoder_training``) and
+    one ``svm`` each. The measures' settings (critical TTLC, bootstrap) are the ``evaluate``
+    section's. ``torch_threads``: torch's intra-op CPU threads (0 = torch's default); these
+    networks are small, and one thread trained the SP-LSTM 7x faster than two on a busy
+    2-core machine (threads spin waiting for each other).
+
+    Defaults are small so the stage takes about 2 minutes on 2 CPU cores with the default
+    simulated data. Paper sizes: ``encoder.embedding`` 512, ``training.epochs`` and
+    ``encoder_training.epochs`` 100 with ``patience`` 25, ``batch_size`` 256,
+    ``encoder_training.learning_rate`` 1e-4 (authors' AE notebook 1e-2), ``svm.kind``
+    ``svc_linear``, ``imbalance.encoder_windows`` 0.
+    """
+
+    lc_stride_frames: int = field(default=5, metadata=_range(min=1, max=600))
+    vcnn: VanillaCNNConfig = field(default_factory=VanillaCNNConfig)
+    sp_lstm: SocialPoolingLSTMConfig = field(default_factory=SocialPoolingLSTMConfig)
+    sp_cnn: SocialPoolingCNNConfig = field(default_factory=SocialPoolingCNNConfig)
+    training: TrainingConfig = field(
+        default_factory=lambda: TrainingConfig(epochs=40, patience=10)
+    )
+    encoder: AutoencoderConfig = field(default_factory=lambda: AutoencoderConfig(embedding=16))
+    encoder_training: TrainingConfig = field(
+        default_factory=lambda: TrainingConfig(epochs=8, learning_rate=1e-3, patience=3)
+    )
+    svm: SVMConfig = field(default_factory=SVMConfig)
+    imbalance: ImbalanceConfig = field(default_factory=ImbalanceConfig)
+    torch_threads: int = field(default=1, metadata=_range(min=0, max=1024))
+
+
+# ---------------------------------------------------------------------------------------------
+# evaluate / generalize
+
+
+@dataclass(frozen=True)
+class EvaluateConfig:
+    """``evaluate`` stage: how the paper's measures are computed (§III-E).
+
+    A lane change predicted as LK counts as a (critical) FN only when its TTLC ≤
+    ``critical_ttlc_s``; detection curves use TTLC bins of ``ttlc_bin_s`` up to ``horizon_s``
+    (keep equal to ``preprocess.horizon_s``); calibration uses ``calibration_bins``
+    equal-width confidence bins; intervals are percentile bootstraps over test vehicles.
+    """
+
+    critical_ttlc_s: float = field(default=1.5, metadata=_range(gt=0))
+    ttlc_bin_s: float = field(default=0.1, metadata=_range(gt=0))
+    horizon_s: float = field(default=4.0, metadata=_range(gt=0))
+    calibration_bins: int = field(default=10, metadata=_range(min=2, max=1000))
+    bootstrap_resamples: int = field(default=1000, metadata=_range(min=10, max=100000))
+    bootstrap_level: float = field(default=0.95, metadata=_range(gt=0, lt=1))
+
+
+@dataclass(frozen=True)
+class GeneralizeConfig:
+    """``generalize`` stage: train on one site, test on the other (paper §IV-B).
+
+    Per direction one autoencoder (``train_ae`` settings) is trained on the source site's
+    training windows; on it an ensemble of ``n_estimators`` members (paper: 5) is fitted with
+    and without the static features (AE-SVM5★ / AE-SVM5); its first member alone is the
+    single-learner AE-SVM★ / AE-SVM. The target site's windows (``target_split``: all its
+    windows, or only its test vehicles) are balanced like the evaluate stage's test set.
+    """
+
+    n_estimators: int = field(default=5, metadata=_range(min=1, max=1000))
+    target_split: Literal["all", "test"] = "all"

@@ -6,10 +6,9 @@ which windows they pass.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from laneintent.config import EvaluateConfig
 from laneintent.metrics import (
     adopted_counts,
     adopted_from_counts,
@@ -25,18 +24,6 @@ from laneintent.metrics import (
 )
 
 
-@dataclass(frozen=True)
-class EvaluationSettings:
-    """How the measures are computed (the ``evaluate`` params section maps onto this)."""
-
-    critical_ttlc_s: float = 1.5
-    ttlc_bin_s: float = 0.1
-    horizon_s: float = 4.0
-    calibration_bins: int = 10
-    bootstrap_resamples: int = 1000
-    bootstrap_level: float = 0.95
-
-
 def ensemble_proba(member_proba: np.ndarray, n_members: int | None = None) -> np.ndarray:
     """Soft vote of the first ``n_members`` members: ``(B, N, C)`` → ``(N, C)``."""
     members = member_proba if n_members is None else member_proba[:n_members]
@@ -44,7 +31,7 @@ def ensemble_proba(member_proba: np.ndarray, n_members: int | None = None) -> np
 
 
 def classification_summary(y_true: np.ndarray, proba: np.ndarray, ttlc: np.ndarray,
-                           settings: EvaluationSettings) -> dict[str, object]:
+                           settings: EvaluateConfig) -> dict[str, object]:
     """Multiclass and adopted measures of one probability matrix ``(N, C)``."""
     y_pred = proba.argmax(axis=1)
     matrix = confusion(y_true, y_pred)
@@ -56,7 +43,7 @@ def classification_summary(y_true: np.ndarray, proba: np.ndarray, ttlc: np.ndarr
 
 
 def bootstrap_summary(y_true: np.ndarray, proba: np.ndarray, ttlc: np.ndarray,
-                      groups: np.ndarray, settings: EvaluationSettings,
+                      groups: np.ndarray, settings: EvaluateConfig,
                       seed: int) -> dict[str, dict[str, float]]:
     """95 % (``bootstrap_level``) intervals of accuracy and adopted F1, resampling vehicles."""
     y_pred = proba.argmax(axis=1)
@@ -81,7 +68,7 @@ def evaluate_members(
     member_proba: np.ndarray,
     ttlc: np.ndarray,
     groups: np.ndarray,
-    settings: EvaluationSettings,
+    settings: EvaluateConfig,
     seed: int,
 ) -> dict[str, object]:
     """All measures of an ensemble on one test set.

@@ -107,8 +107,24 @@ def find_lane_changes(
         Lane-id runs shorter than this are flicker (default 5 frames = 0.5 s at 10 Hz).
     """
     vehicle_id = np.asarray(vehicle_id)
-    frame = np.asarray(frame)
     lane = settled_lanes(vehicle_id, lane_id, min_dwell_frames)
+    return lane_changes_from_settled(vehicle_id, frame, lane, interim_lanes)
+
+
+def lane_changes_from_settled(
+    vehicle_id: np.ndarray,
+    frame: np.ndarray,
+    settled_lane: np.ndarray,
+    interim_lanes: frozenset[int] | set[int],
+) -> LaneChangeEvents:
+    """:func:`find_lane_changes` for lanes already through :func:`settled_lanes`.
+
+    For callers that need the settled lanes themselves too (window labelling), so the flicker
+    filter runs once. Inputs of shape ``(N,)`` sorted by (vehicle, frame).
+    """
+    vehicle_id = np.asarray(vehicle_id)
+    frame = np.asarray(frame)
+    lane = np.asarray(settled_lane).astype(np.int64)
     same_vehicle = vehicle_id[1:] == vehicle_id[:-1]
     changed = same_vehicle & (lane[1:] != lane[:-1])
     interim = np.array(sorted(interim_lanes), dtype=np.int64)

@@ -154,7 +154,8 @@ def detection_curve(y_true: np.ndarray, proba: np.ndarray, ttlc: np.ndarray,
     p_true = np.asarray(proba, dtype=float)[np.flatnonzero(is_lc), y_true[is_lc]]
     t = np.asarray(ttlc, dtype=float)[is_lc]
     n_bins = int(round(horizon_s / bin_width_s))
-    index = np.clip(np.ceil(np.round(t / bin_width_s, 6)).astype(np.int64), 1, n_bins) - 1
+    # TTLCs are whole frames stored as float32: round away the float noise before binning.
+    index = np.clip(np.ceil(np.round(t / bin_width_s, 3)).astype(np.int64), 1, n_bins) - 1
     count = np.bincount(index, minlength=n_bins).astype(float)
     total = np.bincount(index, weights=p_true, minlength=n_bins)
     total_sq = np.bincount(index, weights=p_true**2, minlength=n_bins)

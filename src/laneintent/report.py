@@ -119,15 +119,20 @@ def _baselines(baselines: Mapping[str, Any]) -> list[str]:
 
 def _imbalance(imbalance: Mapping[str, Any]) -> list[str]:
     lines = ["## Imbalance handling on the same encoder (beyond the paper)", "",
-             "| method | R LCL | R LK | R LCR | Acc | Acc 95 % | adopted F1 | F1 95 % |",
-             "|---" * 8 + "|"]
-    for method, v in imbalance.get("methods", {}).items():
+             "| method | R LCL | R LK | R LCR | Acc | Acc 95 % | adopted F1 | F1 95 % "
+             "| LK used |", "|---" * 9 + "|"]
+    methods = imbalance.get("methods", {})
+    # The JSON is key-sorted; "method_order" keeps the table in the comparators' order.
+    for method in imbalance.get("method_order", list(methods)):
+        v = methods[method]
         r = v["multiclass"]["recall"]
         ci_a, ci_f = v["bootstrap"]["accuracy"], v["bootstrap"]["adopted_f1"]
+        used = v.get("training_set", {}).get("lk_share_used")
         lines.append(f"| {method} | {_f(r['LCL'])} | {_f(r['LK'])} | {_f(r['LCR'])} | "
                      f"{_f(v['multiclass']['accuracy'])} | [{ci_a['low']:.3f}, "
                      f"{ci_a['high']:.3f}] | {_f(v['adopted']['f1'])} | "
-                     f"[{ci_f['low']:.3f}, {ci_f['high']:.3f}] |")
+                     f"[{ci_f['low']:.3f}, {ci_f['high']:.3f}] | "
+                     f"{'' if used is None else f'{used:.0%}'} |")
     return [*lines, ""]
 
 

@@ -143,3 +143,133 @@ def validate_trajectories(
         raise DataError(f"one site and recording per table expected, got {sites} / {recordings}",
                         path=path, column="site" if len(sites) != 1 else "recording")
     return table
+
+
+# ---------------------------------------------------------------------------------------------
+# Window table (written by ``preprocess``; see :mod:`laneintent.windows`)
+
+FRAME_PERIOD_S = 0.1
+"""Seconds per frame: NGSIM (and the simulation) record at 10 Hz."""
+
+TV_FEATURES = ("y", "d_y", "v_y", "v_x")
+"""Target-vehicle features per time step (paper Table "Target vehicle feature selection"):
+lateral position relative to the window's first sample (m), lateral deviation within the current
+lane in [-1, 1], lateral velocity (m/s), longitudinal velocity (m/s)."""
+
+SV_SLOTS = (
+    "preceding",
+    "following",
+    "left",
+    "left_preceding",
+    "left_following",
+    "right",
+    "right_preceding",
+    "right_following",
+)
+"""The 8 surrounding-vehicle slots: own lane ahead/behind; in each neighbouring lane the
+immediate neighbour and that neighbour's preceding and following vehicle."""
+
+SV_FEATURES = ("dx", "dy", "dvx", "dvy")
+"""Per surrounding vehicle, SV minus TV: longitudinal position (m), lateral position (m),
+longitudinal velocity (m/s), lateral velocity (m/s)."""
+
+FEATURE_NAMES = TV_FEATURES + tuple(f"{slot}_{name}" for slot in SV_SLOTS for name in SV_FEATURES)
+"""The 36 sequential features in storage order (index ``f`` of a window's ``(T, F)`` array)."""
+
+STATIC_NAMES = (
+    "class_m",
+    "class_a",
+    "class_t",
+    "left_lane_no",
+    "left_lane_yes",
+    "right_lane_no",
+    "right_lane_yes",
+)
+"""The 7 static one-hot features (paper Table "Static feature selection"): vehicle class
+motorcycle/automobile/truck, left lane exists no/yes, right lane exists no/yes."""
+
+WINDOW_STEPS = 20
+"""Time steps per window with the default parameters (40 history frames, every 2nd kept)."""
+
+
+def feature_column(step: int, name: str) -> str:
+    """Parquet column of sequential feature ``name`` at time step ``step`` (0 = oldest)."""
+    return f"t{step:02d}_{name}"
+
+
+FEATURE_LAYOUTS = ("binary", "columns")
+"""How a window table stores the sequential features; see :func:`window_schema`."""
+
+
+def window_schema(steps: int = WINDOW_STEPS, layout: str = "binary") -> pa.Schema:
+    """Schema of a window table with ``steps`` time steps and feature ``layout``.
+
+    ==================  =========  ==============================================================
+    column              type       meaning
+    ==================  =========  ==============================================================
+    site, recording     string     where the window comes from
+    vehicle_id          int32      target vehicle (TV); a vehicle is (site, recording, vehicle_id)
+    frame               int32      last history frame (the prediction instant)
+    label               string     ``LCL``, ``LK`` or ``LCR``
+    label_code          int8       :mod:`laneintent.labels` code (0 LCL, 1 LK, 2 LCR)
+    ttlc                float32    s from ``frame`` to the lane change; LK windows: ``lk_ttlc_s``
+    split               string     ``train`` or ``test`` (vehicle-disjoint)
+    lane_id             int8       the TV's lane at ``frame``
+    local_y             float32    the TV's longitudinal position at ``frame`` (m)
+    sv_<slot>           int32      vehicle id chosen for each of :data:`SV_SLOTS`, -1 = synthetic
+    <static name>       int8       the 7 one-hot :data:`STATIC_NAMES`
+    ==================  =========  ==============================================================
+
+    and the sequential features, row-major ``(T, F)`` — all 36 :data:`FEATURE_NAMES` of step 0
+    (the oldest), then step 1, ...:
+
+    ``layout = "binary"`` (default)
+        one column ``features``, ``fixed_size_binary(T * 36 * 4)``: the window's ``(T, 36)``
+        little-endian float32 array, ``np.frombuffer(value, "<f4").reshape(T, 36)``. Written
+        and read 3-5x faster than the alternatives and, compressed, ~7x smaller (neighbouring
+        values of a window repeat, e.g. synthetic vehicles).
+    ``layout = "columns"``
+        ``T * 36`` float32 columns ``t<kk>_<feature>`` (:func:`feature_column`), which pandas,
+        polars or SQL read as ordinary numbers.
+
+    Rows are sorted by (recording, vehicle_id, frame).
+    :func:`laneintent.windows.read_windows` returns either layout as an ``(N, T, 36)`` array.
+    """
+    if layout not in FEATURE_LAYOUTS:
+        raise ValueError(f"layout must be one of {FEATURE_LAYOUTS}, got {layout!r}")
+    fields = [
+        pa.field("site", pa.string(), nullable=False),
+        pa.field("recording", pa.string(), nullable=False),
+        pa.field("vehicle_id", pa.int32(), nullable=False),
+        pa.field("frame", pa.int32(), nullable=False),
+        pa.field("label", pa.string(), nullable=False),
+        pa.field("label_code", pa.int8(), nullable=False),
+        pa.field("ttlc", pa.float32(), nullable=False),
+        pa.field("split", pa.string(), nullable=False),
+        pa.field("lane_id", pa.int8(), nullable=False),
+        pa.field("local_y", pa.float32(), nullable=False),
+    ]
+    fields += [pa.field(f"sv_{slot}", pa.int32(), nullable=False) for slot in SV_SLOTS]
+    fields += [pa.field(name, pa.int8(), nullable=False) for name in STATIC_NAMES]
+    if layout == "binary":
+        fields.append(pa.field("features", pa.binary(steps * len(FEATURE_NAMES) * 4),
+                               nullable=False))
+    else:
+        fields += [
+            pa.field(feature_column(step, name), pa.float32(), nullable=False)
+            for step in range(steps)
+            for name in FEATURE_NAMES
+        ]
+    return pa.schema(fields, metadata={
+        "laneintent.steps": str(steps),
+        "laneintent.feature_layout": layout,
+        "laneintent.feature_names": ",".join(FEATURE_NAMES),
+    })
+
+
+WINDOW_SCHEMA = window_schema()
+"""The window table with the default 20 time steps and binary features; see
+:func:`window_schema`."""
+
+WINDOW_ID_COLUMNS = tuple(WINDOW_SCHEMA.names[: 10 + len(SV_SLOTS)])
+"""Every column before the static and sequential features."""

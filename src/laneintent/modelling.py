@@ -1,0 +1,142 @@
+"""The model-building steps shared by ``train_ae``, ``train_mcbe``, ``evaluate``, ``generalize``
+and the :class:`~laneintent.predictor.Predictor`: one implementation, called from each.
+
+A :class:`WindowSet` is the modelling view of window files: arrays only. The classifier input
+is the AE encoding, optionally followed by the 7 static one-hot features (AE-SVM★, paper
+§III-C "Static Feature Encoder").
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from laneintent.config import AETrainConfig, MCBEConfig
+from laneintent.encoder import SequenceEncoder, flatten_windows
+from laneintent.ensemble import MultiClassBalancingEnsemble, make_mcbe
+from laneintent.errors import DataError
+from laneintent.labels import LK
+from laneintent.models.autoencoder import LSTMAutoencoder
+from laneintent.split import balance_lk, rng_for
+from laneintent.training import EpochCallback, TrainingHistory, ZScoreScaler, fit_autoencoder
+from laneintent.windows import read_windows
+
+
+@dataclass(frozen=True)
+class WindowSet:
+    """Windows as arrays; every array has ``N`` rows.
+
+    ``sequences (N, T, 36)`` float32, ``static (N, 7)`` float32, ``labels (N,)`` codes,
+    ``ttlc (N,)`` seconds, ``vehicles (N,)`` keys ``site/recording/id`` (bootstrap groups and
+    vehicle-level validation splits), ``sites (N,)``.
+    """
+
+    sequences: np.ndarray
+    static: np.ndarray
+    labels: np.ndarray
+    ttlc: np.ndarray
+    vehicles: np.ndarray
+    sites: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.labels)
+
+    def take(self, index: np.ndarray) -> WindowSet:
+        return WindowSet(self.sequences[index], self.static[index], self.labels[index],
+                         self.ttlc[index], self.vehicles[index], self.sites[index])
+
+    def class_counts(self) -> dict[str, int]:
+        return {name: int(np.sum(self.labels == code))
+                for code, name in enumerate(("LCL", "LK", "LCR"))}
+
+
+def load_window_set(paths: Sequence[str | Path], split: str | None) -> WindowSet:
+    """Concatenate the ``split`` (``train``/``test``/None = all) windows of several files."""
+    parts = []
+    for path in paths:
+        filters = None if split is None else [("split", "=", split)]
+        data = read_windows(path, filters=filters)
+        meta = data.meta
+        site = meta.column("site").to_numpy(zero_copy_only=False).astype(str)
+        recording = meta.column("recording").to_numpy(zero_copy_only=False).astype(str)
+        vehicle = meta.column("vehicle_id").to_numpy().astype(str)
+        keys = np.char.add(np.char.add(np.char.add(site, "/"), np.char.add(recording, "/")),
+                           vehicle)
+        parts.append(WindowSet(data.features, data.static, data.labels.astype(np.int64),
+                               meta.column("ttlc").to_numpy().astype(np.float64), keys, site))
+    if not parts:
+        raise ValueError("no window files given")
+    joined = WindowSet(*(np.concatenate([getattr(p, f) for p in parts]) for f in
+                         ("sequences", "static", "labels", "ttlc", "vehicles", "sites")))
+    if len(joined) == 0:
+        raise DataError(f"no {split or ''} windows in {', '.join(map(str, paths))}".replace(
+            "  ", " "))
+    return joined
+
+
+def balanced_test_set(windows: WindowSet, seed: int, purpose: str = "test") -> WindowSet:
+    """Discard LK windows at random until LK = the mean of the LC class counts (as the authors).
+
+    The mean is taken over the LC classes present; seeded by ``seed`` and ``purpose``.
+    """
+    counts = [int(np.sum(windows.labels == code)) for code in np.unique(windows.labels)
+              if code != LK]
+    target = int(np.ceil(np.mean(counts))) if counts else 0
+    kept = balance_lk(windows.labels, target, rng_for(seed, "balance", purpose))
+    return windows.take(kept)
+
+
+def train_autoencoder(windows: WindowSet, config: AETrainConfig, seed: int,
+                      callback: EpochCallback | None = None, progress: bool = True
+                      ) -> tuple[LSTMAutoencoder, ZScoreScaler, TrainingHistory]:
+    """The ``shared`` autoencoder on the given (training) windows, validated by vehicle.
+
+    At most ``config.max_windows`` windows (a seeded random subset) when that is set.
+    """
+    if config.max_windows and len(windows) > config.max_windows:
+        chosen = rng_for(seed, "autoencoder", "subset").choice(
+            len(windows), size=config.max_windows, replace=False)
+        windows = windows.take(np.sort(chosen))
+    return fit_autoencoder(windows.sequences, config.model, config.training,
+                           int(rng_for(seed, "autoencoder").integers(2**31 - 1)),
+                           groups=windows.vehicles, callback=callback, progress=progress)
+
+
+def shared_encoder(model: LSTMAutoencoder, scaler: ZScoreScaler, mcbe: MCBEConfig,
+                   ae: AETrainConfig) -> SequenceEncoder:
+    """The fitted encoder of the ``shared`` placement, passing static features through or not."""
+    return SequenceEncoder.from_autoencoder(model, scaler, n_static=7 if mcbe.static_features
+                                            else 0, training=ae.training)
+
+
+def classifier_input(windows: WindowSet, mcbe: MCBEConfig,
+                     encoder: SequenceEncoder | None) -> np.ndarray:
+    """What the ensemble's members see.
+
+    ``shared``: the encoding ``(N, E)`` (+ 7 static); ``per_learner``: the flat window rows
+    ``(N, T·F)`` (+ 7 static) that each member's own encoder reads.
+    """
+    static = windows.static if mcbe.static_features else None
+    rows = flatten_windows(windows.sequences, static)
+    if mcbe.encoder_placement == "shared":
+        if encoder is None:
+            raise ValueError("the shared placement needs the trained encoder")
+        return encoder.transform(rows)
+    return rows
+
+
+def fit_ensemble(windows: WindowSet, mcbe: MCBEConfig, ae: AETrainConfig,
+                 encoder: SequenceEncoder | None, seed: int) -> MultiClassBalancingEnsemble:
+    """Algorithm 1 on the training windows; ``encoder`` only for the ``shared`` placement."""
+    ensemble = make_mcbe(mcbe, ae, random_state=int(rng_for(seed, "mcbe").integers(2**31 - 1)))
+    return ensemble.fit(classifier_input(windows, mcbe, encoder), windows.labels)
+
+
+def member_probabilities(ensemble: MultiClassBalancingEnsemble, windows: WindowSet,
+                         mcbe: MCBEConfig, encoder: SequenceEncoder | None,
+                         n_members: int | None = None) -> np.ndarray:
+    """Per-member class probabilities ``(B, N, 3)`` for ``windows``."""
+    return ensemble.predict_proba_members(classifier_input(windows, mcbe, encoder), n_members)

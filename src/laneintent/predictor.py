@@ -1,0 +1,108 @@
+"""Predict lane-change intention with trained models: :class:`Predictor`.
+
+A models directory holds ``ae/autoencoder.safetensors`` (``train_ae``) and ``mcbe/``
+(``train_mcbe``: the ensemble plus ``model.json``, the configurations it was trained with,
+including the window settings of ``preprocess``). Windows come either from a window Parquet file
+or are built on the fly from a trajectory table with the same code as ``preprocess``
+(:func:`laneintent.windows.build_windows`).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+
+from laneintent.artifacts import write_json
+from laneintent.artifacts_models import AUTOENCODER_FILE, load_autoencoder, load_ensemble
+from laneintent.config import AETrainConfig, MCBEConfig, PreprocessConfig, parse_section
+from laneintent.encoder import SequenceEncoder
+from laneintent.ensemble import MultiClassBalancingEnsemble
+from laneintent.errors import DataError
+from laneintent.labels import CLASS_NAMES
+from laneintent.modelling import WindowSet, classifier_input, shared_encoder
+from laneintent.sites import SiteGeometry
+from laneintent.windows import TrajectoryIndex, build_windows, read_windows
+
+MANIFEST = "model.json"
+
+
+def write_manifest(directory: Path, *, mcbe: MCBEConfig, train_ae: AETrainConfig,
+                   preprocess: PreprocessConfig, sites: tuple[str, ...]) -> None:
+    """Record what a ``models/mcbe`` ensemble needs to be used again."""
+    write_json({"mcbe": asdict(mcbe), "train_ae": asdict(train_ae),
+                "preprocess": asdict(preprocess), "sites": list(sites),
+                "classes": list(CLASS_NAMES)}, directory / MANIFEST)
+
+
+class Predictor:
+    """Probabilities of (LCL, LK, LCR) within the horizon for target vehicles.
+
+    Build with :meth:`load`; :meth:`predict_windows` scores windows ``(N, T, 36)`` with static
+    features ``(N, 7)``, :meth:`predict_file` a window Parquet file and :meth:`predict_vehicle`
+    a vehicle at a frame of a trajectory table.
+    """
+
+    def __init__(self, ensemble: MultiClassBalancingEnsemble, encoder: SequenceEncoder | None,
+                 mcbe: MCBEConfig, preprocess: PreprocessConfig,
+                 n_members: int | None = None) -> None:
+        self.ensemble = ensemble
+        self.encoder = encoder
+        self.mcbe = mcbe
+        self.preprocess = preprocess
+        self.n_members = n_members
+
+    @classmethod
+    def load(cls, models_dir: str | Path, n_members: int | None = None) -> Predictor:
+        """Load ``<models_dir>/ae`` and ``<models_dir>/mcbe`` (no code is executed on load)."""
+        models_dir = Path(models_dir)
+        manifest_path = models_dir / "mcbe" / MANIFEST
+        try:
+            manifest = json.loads(manifest_path.read_text())
+        except FileNotFoundError:
+            raise DataError("model manifest not found (run train_mcbe)",
+                            path=manifest_path) from None
+        except json.JSONDecodeError as exc:
+            raise DataError(f"not valid JSON: {exc}", path=manifest_path) from None
+        mcbe = parse_section(MCBEConfig, manifest["mcbe"], "mcbe")
+        train_ae = parse_section(AETrainConfig, manifest["train_ae"], "train_ae")
+        preprocess = parse_section(PreprocessConfig, manifest["preprocess"], "preprocess")
+        encoder = None
+        if mcbe.encoder_placement == "shared":
+            model, scaler, _ = load_autoencoder(models_dir / "ae" / AUTOENCODER_FILE)
+            encoder = shared_encoder(model, scaler, mcbe, train_ae)
+        ensemble = load_ensemble(models_dir / "mcbe")
+        return cls(ensemble, encoder, mcbe, preprocess, n_members)
+
+    def predict_windows(self, sequences: np.ndarray, static: np.ndarray) -> np.ndarray:
+        """``(N, 3)`` probabilities (LCL, LK, LCR) for windows ``(N, T, 36)``, static ``(N, 7)``."""
+        n = len(sequences)
+        windows = WindowSet(np.asarray(sequences, dtype=np.float32),
+                            np.asarray(static, dtype=np.float32), np.zeros(n, dtype=np.int64),
+                            np.zeros(n), np.zeros(n, dtype=str), np.zeros(n, dtype=str))
+        rows = classifier_input(windows, self.mcbe, self.encoder)
+        return self.ensemble.predict_proba(rows, n_members=self.n_members)
+
+    def predict_file(self, path: str | Path) -> pa.Table:
+        """Identifiers of every window in a window Parquet file plus ``p_LCL, p_LK, p_LCR``."""
+        data = read_windows(path)
+        proba = self.predict_windows(data.features, data.static)
+        ids = data.meta.select([c for c in ("site", "recording", "vehicle_id", "frame",
+                                            "label", "ttlc") if c in data.meta.column_names])
+        for code, name in enumerate(CLASS_NAMES):
+            ids = ids.append_column(f"p_{name}", pa.array(proba[:, code]))
+        return ids
+
+    def index(self, trajectories: pa.Table, geometry: SiteGeometry) -> TrajectoryIndex:
+        """A reusable index of one recording for repeated :meth:`predict_vehicle` calls."""
+        return TrajectoryIndex(trajectories, geometry, self.preprocess.smoothing)
+
+    def predict_vehicle(self, index: TrajectoryIndex, vehicle_id: int | np.ndarray,
+                        frame: int | np.ndarray) -> np.ndarray:
+        """Probabilities ``(N, 3)`` for vehicles at frames, windows built as ``preprocess`` does."""
+        built = build_windows(index, np.atleast_1d(vehicle_id), np.atleast_1d(frame),
+                              self.preprocess)
+        return self.predict_windows(built.features, built.static)

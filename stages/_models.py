@@ -1,0 +1,19 @@
+"""Paths and files the model stages share (``train_ae``, ``train_mcbe``, ``evaluate``, ...)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from laneintent.artifacts_models import AUTOENCODER_FILE
+from laneintent.errors import DataError
+
+AE_FILE = AUTOENCODER_FILE
+
+
+def window_files(windows: Path, sites: tuple[str, ...]) -> list[Path]:
+    """``<windows>/<site>.parquet`` for each site; a one-line error if one is missing."""
+    files = [windows / f"{site}.parquet" for site in sites]
+    for path in files:
+        if not path.exists():
+            raise DataError("window file not found (run the preprocess stage)", path=path)
+    return files

@@ -1,0 +1,82 @@
+"""``baselines`` stage: the paper's comparison models and the imbalance comparators.
+
+Reads ``<windows>/<site>.parquet`` for every site in ``base.sites`` (both sites combined) and
+writes two metrics files:
+
+``--baselines-out`` (``metrics/baselines.json``)
+    The paper's undersampling protocol (§IV-A, Table "Baseline performance by adopted
+    metrics", :mod:`laneintent.protocol`): sparse LC windows, LK undersampled to balance the
+    training and the test set; V-CNN, SP-LSTM, SP-CNN, AE-SVM and AE-SVM★ (``AE-SVM*``) with
+    adopted precision/recall/F1, accuracy and "LK Rec." on the removed LK windows.
+``--imbalance-out`` (``metrics/imbalance.json``)
+    Beyond the paper (:mod:`laneintent.imbalance`): on one encoder and one balanced test set,
+    no balancing, random undersampling, a class-weighted SVM, SMOTE, imbalanced-learn's
+    EasyEnsemble and BalancedBagging, and MCBE — per-class recall, accuracy, adopted F1 with
+    95 % bootstrap intervals over test vehicles, and how many LK windows each one used.
+
+Both files are computed before either is written, each written atomically.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import torch
+import typer
+
+from laneintent.artifacts import write_json
+from laneintent.config import BaseConfig, BaselinesConfig, EvaluateConfig
+from laneintent.imbalance import run_imbalance
+from laneintent.modelling import load_window_set
+from laneintent.protocol import run_protocol
+from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
+from stages._models import window_files
+
+app = typer.Typer(add_completion=False, help=__doc__)
+
+
+def _echo(message: str) -> None:
+    typer.echo(message, err=True)
+
+
+@app.command()
+def main(
+    windows: Path = typer.Option(Path("data/windows"), help="Window directory (preprocess)."),
+    baselines_out: Path = typer.Option(Path("metrics/baselines.json"),
+                                       help="Metrics JSON of the paper's baselines."),
+    imbalance_out: Path = typer.Option(Path("metrics/imbalance.json"),
+                                       help="Metrics JSON of the imbalance comparators."),
+    params: Path = typer.Option(Path("params.yaml"), help=PARAMS_OPTION_HELP),
+) -> None:
+    """Train and score the paper's baselines and the imbalance comparators."""
+
+    def run() -> None:
+        all_params = load_params(params)
+        base = section(all_params, BaseConfig, "base")
+        config = section(all_params, BaselinesConfig, "baselines")
+        measures = section(all_params, EvaluateConfig, "evaluate")
+        if config.torch_threads:
+            torch.set_num_threads(config.torch_threads)
+        files = window_files(windows, base.sites)
+        train, test = load_window_set(files, "train"), load_window_set(files, "test")
+        _echo(f"baselines: {len(train)} training windows {train.class_counts()}, "
+              f"{len(test)} test windows {test.class_counts()}")
+        started = time.perf_counter()
+        baselines = run_protocol(train, test, config, measures, base.seed, log=_echo)
+        baselines = {"sites": list(base.sites), **baselines,
+                     "wall_s": round(time.perf_counter() - started, 2)}
+        started = time.perf_counter()
+        imbalance = run_imbalance(train, test, config, measures, base.seed, log=_echo)
+        imbalance = {"sites": list(base.sites), **imbalance,
+                     "wall_s": round(time.perf_counter() - started, 2)}
+        write_json(baselines, baselines_out)
+        write_json(imbalance, imbalance_out)
+        _echo(f"baselines: wrote {baselines_out} ({baselines['wall_s']} s) and "
+              f"{imbalance_out} ({imbalance['wall_s']} s)")
+
+    run_stage(run)
+
+
+if __name__ == "__main__":
+    app()

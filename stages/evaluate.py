@@ -1,0 +1,73 @@
+"""``evaluate`` stage: the paper's measures on the balanced test set (paper §III-E, §IV).
+
+Test vehicles only; LK windows discarded at random (seeded) until LK = the mean of the LC class
+counts. Writes ``metrics/evaluate.json`` (multiclass, adopted, by number of members,
+calibration, detection vs TTLC, bootstrap intervals), DVC plot data and PNG figures under
+``--plots``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from laneintent.artifacts import write_json
+from laneintent.artifacts_models import load_autoencoder, load_ensemble
+from laneintent.config import AETrainConfig, BaseConfig, EvaluateConfig, MCBEConfig
+from laneintent.evaluation import ensemble_proba, evaluate_members
+from laneintent.modelling import (
+    balanced_test_set,
+    load_window_set,
+    member_probabilities,
+    shared_encoder,
+)
+from laneintent.plots import write_figures, write_plot_data
+from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
+from stages._models import AE_FILE, window_files
+
+app = typer.Typer(add_completion=False, help=__doc__)
+
+
+@app.command()
+def main(
+    windows: Path = typer.Option(Path("data/windows"), help="Window directory (preprocess)."),
+    ae: Path = typer.Option(Path("models/ae"), help="Autoencoder directory (train_ae)."),
+    mcbe: Path = typer.Option(Path("models/mcbe"), help="Ensemble directory (train_mcbe)."),
+    metrics: Path = typer.Option(Path("metrics/evaluate.json"), help="Metrics JSON."),
+    plots: Path = typer.Option(Path("metrics/plots"), help="Plot data and figures."),
+    params: Path = typer.Option(Path("params.yaml"), help=PARAMS_OPTION_HELP),
+) -> None:
+    """Score the trained ensemble on the balanced test windows of ``base.sites``."""
+
+    def run() -> None:
+        all_params = load_params(params)
+        base = section(all_params, BaseConfig, "base")
+        ae_config = section(all_params, AETrainConfig, "train_ae")
+        mcbe_config = section(all_params, MCBEConfig, "mcbe")
+        config = section(all_params, EvaluateConfig, "evaluate")
+        test = balanced_test_set(load_window_set(window_files(windows, base.sites), "test"),
+                                 base.seed, "evaluate")
+        encoder = None
+        if mcbe_config.encoder_placement == "shared":
+            model, scaler, _ = load_autoencoder(ae / AE_FILE)
+            encoder = shared_encoder(model, scaler, mcbe_config, ae_config)
+        ensemble = load_ensemble(mcbe)
+        proba = member_probabilities(ensemble, test, mcbe_config, encoder)
+        result = evaluate_members(test.labels, proba, test.ttlc, test.vehicles, config,
+                                  base.seed)
+        result["sites"] = list(base.sites)
+        write_plot_data(result, test.labels, ensemble_proba(proba).argmax(axis=1), plots)
+        write_figures(result, plots, title="+".join(base.sites))
+        write_json(result, metrics)
+        adopted = result["adopted"]
+        typer.echo(f"evaluate: {len(test)} test windows {test.class_counts()}; accuracy "
+                   f"{result['multiclass']['accuracy']:.3f}, adopted P/R/F1 "
+                   f"{adopted['precision']:.3f}/{adopted['recall']:.3f}/{adopted['f1']:.3f}",
+                   err=True)
+
+    run_stage(run)
+
+
+if __name__ == "__main__":
+    app()

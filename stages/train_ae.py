@@ -1,0 +1,56 @@
+"""``train_ae`` stage: the LSTM autoencoder on all training windows (``shared`` placement).
+
+Writes ``<out>/autoencoder.safetensors`` (weights + config + z-score scaler + loss history,
+loadable without executing code) and per-epoch train/validation losses with DVCLive under
+``--live`` (``dvc plots show`` draws them). With ``mcbe.encoder_placement: per_learner`` the
+ensemble trains one autoencoder per member instead and does not use this one.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from laneintent.artifacts_models import save_autoencoder
+from laneintent.config import AETrainConfig, BaseConfig
+from laneintent.modelling import load_window_set, train_autoencoder
+from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
+from stages._models import AE_FILE, window_files
+
+app = typer.Typer(add_completion=False, help=__doc__)
+
+
+@app.command()
+def main(
+    windows: Path = typer.Option(Path("data/windows"), help="Window directory (preprocess)."),
+    out: Path = typer.Option(Path("models/ae"), help="Model directory to write."),
+    live: Path = typer.Option(Path("metrics/train_ae"), help="DVCLive directory."),
+    params: Path = typer.Option(Path("params.yaml"), help=PARAMS_OPTION_HELP),
+) -> None:
+    """Train the autoencoder on the training windows of every site in ``base.sites``."""
+
+    def run() -> None:
+        all_params = load_params(params)
+        base = section(all_params, BaseConfig, "base")
+        config = section(all_params, AETrainConfig, "train_ae")
+        train = load_window_set(window_files(windows, base.sites), "train")
+        typer.echo(f"train_ae: {len(train)} training windows {train.class_counts()}", err=True)
+
+        from dvclive import Live
+
+        with Live(dir=str(live), save_dvc_exp=False, dvcyaml=None) as logger:
+            def log_epoch(epoch: int, losses: dict[str, float]) -> None:
+                logger.log_metric("train_loss", losses["train_loss"])
+                if losses.get("val_loss") is not None:
+                    logger.log_metric("val_loss", losses["val_loss"])
+                logger.next_step()
+
+            model, scaler, history = train_autoencoder(train, config, base.seed, log_epoch)
+        save_autoencoder(out / AE_FILE, model, scaler, history)
+
+    run_stage(run)
+
+
+if __name__ == "__main__":
+    app()

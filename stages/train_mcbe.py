@@ -1,0 +1,71 @@
+"""``train_mcbe`` stage: the Multiclass Balancing Ensemble of SVMs (paper Algorithm 1).
+
+Reads the training windows and (``shared`` placement) the autoencoder of ``train_ae``; writes
+``<out>/ensemble.skops`` + ``ensemble.json`` (no pickle; loaded with an allow-list of types),
+``<out>/model.json`` (the configurations :class:`laneintent.predictor.Predictor` needs) and
+``metrics/train_mcbe.json`` (training class counts, bag composition).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import typer
+
+from laneintent.artifacts import write_json
+from laneintent.artifacts_models import load_autoencoder, save_ensemble
+from laneintent.config import AETrainConfig, BaseConfig, MCBEConfig, PreprocessConfig
+from laneintent.labels import CLASS_NAMES
+from laneintent.modelling import fit_ensemble, load_window_set, shared_encoder
+from laneintent.predictor import write_manifest
+from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
+from stages._models import AE_FILE, window_files
+
+app = typer.Typer(add_completion=False, help=__doc__)
+
+
+@app.command()
+def main(
+    windows: Path = typer.Option(Path("data/windows"), help="Window directory (preprocess)."),
+    ae: Path = typer.Option(Path("models/ae"), help="Autoencoder directory (train_ae)."),
+    out: Path = typer.Option(Path("models/mcbe"), help="Ensemble directory to write."),
+    metrics: Path = typer.Option(Path("metrics/train_mcbe.json"), help="Metrics JSON."),
+    params: Path = typer.Option(Path("params.yaml"), help=PARAMS_OPTION_HELP),
+) -> None:
+    """Fit the MCBE on the training windows of every site in ``base.sites``."""
+
+    def run() -> None:
+        all_params = load_params(params)
+        base = section(all_params, BaseConfig, "base")
+        ae_config = section(all_params, AETrainConfig, "train_ae")
+        config = section(all_params, MCBEConfig, "mcbe")
+        preprocess = section(all_params, PreprocessConfig, "preprocess")
+        train = load_window_set(window_files(windows, base.sites), "train")
+        encoder = None
+        if config.encoder_placement == "shared":
+            model, scaler, _ = load_autoencoder(ae / AE_FILE)
+            encoder = shared_encoder(model, scaler, config, ae_config)
+        ensemble = fit_ensemble(train, config, ae_config, encoder, base.seed)
+        save_ensemble(out, ensemble)
+        write_manifest(out, mcbe=config, train_ae=ae_config, preprocess=preprocess,
+                       sites=base.sites)
+        bag_labels = [np.bincount(train.labels[bag], minlength=3) for bag in ensemble.bags_]
+        write_json({
+            "training_windows": train.class_counts(),
+            "n_members": len(ensemble.estimators_),
+            "bag_size": int(len(ensemble.bags_[0])),
+            "bag_class_counts": {name: int(bag_labels[0][code])
+                                 for code, name in enumerate(CLASS_NAMES)},
+            "lk_windows_used_by_any_member": int(len(np.unique(np.concatenate(
+                [bag[train.labels[bag] == 1] for bag in ensemble.bags_])))),
+            "encoder_placement": config.encoder_placement,
+            "static_features": config.static_features,
+            "svm": config.svm.kind,
+        }, metrics)
+
+    run_stage(run)
+
+
+if __name__ == "__main__":
+    app()

@@ -1,0 +1,142 @@
+"""CLI smoke tests of ``stages/baselines.py`` on a tiny generated window directory."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pytest
+import torch
+import yaml
+from typer.testing import CliRunner
+
+from laneintent.labels import CLASS_NAMES
+from laneintent.modelling import WindowSet
+from laneintent.paper import BASELINES
+from laneintent.report import build_report
+from laneintent.schema import STATIC_NAMES, SV_SLOTS, window_schema
+from laneintent.windows import WindowWriter
+from stages.baselines import app
+from tests.test_protocol import synthetic_windows, tiny_config
+
+SITES = ("us101", "i80")
+
+
+@pytest.fixture(autouse=True)
+def restore_torch_threads():
+    """The stage sets torch's thread count (``baselines.torch_threads``); put it back."""
+    threads = torch.get_num_threads()
+    yield
+    torch.set_num_threads(threads)
+
+
+def window_table(windows: WindowSet, split: str, site: str) -> pa.Table:
+    """A window table (``columns`` feature layout) of ``windows``, all of one split."""
+    schema = window_schema(20, "columns")
+    n = len(windows)
+    vehicle_ids = np.array([int(key.rsplit("/", 1)[1]) for key in windows.vehicles])
+    columns: dict[str, object] = {
+        "site": [site] * n, "recording": ["rec"] * n,
+        "vehicle_id": vehicle_ids, "frame": np.arange(n) + 100,
+        "label": [CLASS_NAMES[c] for c in windows.labels], "label_code": windows.labels,
+        "ttlc": windows.ttlc, "split": [split] * n, "lane_id": np.full(n, 2),
+        "local_y": np.full(n, 100.0),
+        **{f"sv_{slot}": np.full(n, -1) for slot in SV_SLOTS},
+        **{name: windows.static[:, i] for i, name in enumerate(STATIC_NAMES)},
+    }
+    flat = windows.sequences.reshape(n, -1)
+    for i, name in enumerate(schema.names[len(columns):]):
+        columns[name] = flat[:, i]
+    arrays = [pa.array(np.asarray(columns[f.name]).tolist() if f.type == pa.string()
+                       else np.asarray(columns[f.name]), type=f.type) for f in schema]
+    return pa.Table.from_arrays(arrays, schema=schema)
+
+
+def write_windows(directory: Path) -> Path:
+    """``<directory>/<site>.parquet`` for both sites (different vehicles and signals)."""
+    directory.mkdir(parents=True)
+    for k, site in enumerate(SITES):
+        train, test = synthetic_windows(seed=k, site=site)
+        with WindowWriter(directory / f"{site}.parquet", 20, "zstd", "columns") as writer:
+            writer.write(window_table(train, "train", site))
+            writer.write(window_table(test, "test", site))
+    return directory
+
+
+def write_params(tmp_path: Path) -> Path:
+    config = dataclasses.asdict(tiny_config())
+    params = tmp_path / "params.yaml"
+    params.write_text(yaml.safe_dump({
+        "base": {"seed": 0, "sites": list(SITES)},
+        "baselines": json.loads(json.dumps(config)),  # tuples -> lists
+        "evaluate": {"bootstrap_resamples": 10},
+    }))
+    return params
+
+
+def invoke(tmp_path: Path, windows: Path, params: Path):
+    baselines = tmp_path / "metrics" / "baselines.json"
+    imbalance = tmp_path / "metrics" / "imbalance.json"
+    result = CliRunner().invoke(app, ["--windows", str(windows), "--baselines-out",
+                                      str(baselines), "--imbalance-out", str(imbalance),
+                                      "--params", str(params)])
+    return result, baselines, imbalance
+
+
+def without_timings(value: object) -> object:
+    if isinstance(value, dict):
+        return {k: without_timings(v) for k, v in value.items() if k not in ("fit_s", "wall_s")}
+    if isinstance(value, list):
+        return [without_timings(v) for v in value]
+    return value
+
+
+def test_writes_both_metrics_files_deterministically(tmp_path: Path) -> None:
+    windows = write_windows(tmp_path / "windows")
+    params = write_params(tmp_path)
+    result, baselines_path, imbalance_path = invoke(tmp_path, windows, params)
+    assert result.exit_code == 0, result.output
+    baselines = json.loads(baselines_path.read_text())
+    imbalance = json.loads(imbalance_path.read_text())
+    assert baselines["sites"] == list(SITES)
+    assert set(baselines["models"]) == set(BASELINES)
+    # Both sites combined: twice the single-site counts of tests/test_protocol.py.
+    assert baselines["protocol"]["train"] == {"LCL": 64, "LK": 56, "LCR": 48}
+    assert baselines["protocol"]["removed_lk"] == {"train": 2 * 242, "test": 2 * 78}
+    for scores in baselines["models"].values():
+        assert set(scores) >= {"precision", "recall", "f1", "accuracy", "lk_recall"}
+    assert imbalance["test"] == {"LCL": 160, "LK": 120, "LCR": 80}
+    assert imbalance["method_order"][-1] == "MCBE (3)"
+    report = build_report(source="sim", baselines=baselines, imbalance=imbalance)
+    assert "| SP-LSTM | ours |" in report and "| MCBE (3) |" in report
+
+    again = tmp_path / "again"
+    again.mkdir()
+    result, baselines_again, imbalance_again = invoke(again, windows, params)
+    assert result.exit_code == 0, result.output
+    assert without_timings(json.loads(baselines_again.read_text())) == without_timings(baselines)
+    assert without_timings(json.loads(imbalance_again.read_text())) == without_timings(imbalance)
+
+
+def test_missing_windows_fail_with_one_line_and_no_output(tmp_path: Path) -> None:
+    windows = tmp_path / "windows"
+    windows.mkdir()
+    result, baselines, imbalance = invoke(tmp_path, windows, write_params(tmp_path))
+    assert result.exit_code == 1
+    assert result.stderr.strip().splitlines()[-1] == (
+        f"error: {windows / 'us101.parquet'}: window file not found (run the preprocess stage)")
+    assert not baselines.exists() and not imbalance.exists()
+
+
+def test_bad_params_fail_with_the_key(tmp_path: Path) -> None:
+    windows = write_windows(tmp_path / "windows")
+    params = tmp_path / "params.yaml"
+    params.write_text(yaml.safe_dump({"base": {"sites": list(SITES)},
+                                      "baselines": {"lc_stride_frames": 0}}))
+    result, baselines, _ = invoke(tmp_path, windows, params)
+    assert result.exit_code == 1
+    assert "baselines.lc_stride_frames" in result.stderr.strip().splitlines()[-1]
+    assert not baselines.exists()

@@ -1,0 +1,166 @@
+"""SequenceEncoder: input layout, static pass-through, both encoder placements in the MCBE."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+import torch
+from sklearn.base import clone
+from sklearn.pipeline import Pipeline
+
+from laneintent.config import AutoencoderConfig, TrainingConfig
+from laneintent.encoder import SequenceEncoder, flatten_windows
+from laneintent.ensemble import MultiClassBalancingEnsemble
+from laneintent.svm import make_svm
+from laneintent.training import fit_autoencoder
+
+T, F, S = 6, 4, 3
+ARCHITECTURE = AutoencoderConfig(n_features=F, seq_len=T, embedding=5)
+TRAINING = TrainingConfig(epochs=3, batch_size=16, learning_rate=1e-2, device="cpu")
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _one_torch_thread():  # type: ignore[no-untyped-def]
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
+
+
+def _windows(n: int = 60, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    y = rng.choice(3, size=n, p=[0.2, 0.6, 0.2])
+    sequences = rng.standard_normal((n, T, F)).astype(np.float32)
+    sequences[:, :, 0] += np.linspace(0, 1, T) * (y[:, None] - 1) * 3.0  # lateral drift
+    static = np.eye(S, dtype=np.float32)[rng.integers(0, S, n)]
+    return sequences, static, y
+
+
+def test_flatten_windows_layout() -> None:
+    sequences, static, _ = _windows(5)
+    flat = flatten_windows(sequences, static)
+    assert flat.shape == (5, T * F + S) and flat.dtype == np.float32
+    for t in range(T):
+        for f in range(F):
+            np.testing.assert_array_equal(flat[:, t * F + f], sequences[:, t, f])
+    np.testing.assert_array_equal(flat[:, T * F:], static)
+    np.testing.assert_array_equal(flatten_windows(sequences), flat[:, :T * F])
+    with pytest.raises(ValueError, match=r"static features of shape \(5, S\)"):
+        flatten_windows(sequences, static[:4])
+
+
+def test_transform_is_encoding_then_static_columns() -> None:
+    sequences, static, _ = _windows()
+    X = flatten_windows(sequences, static)
+    encoder = SequenceEncoder(ARCHITECTURE, TRAINING, n_static=S, random_state=0).fit(X)
+    Z = encoder.transform(X)
+    assert Z.shape == (len(X), 5 + S) and Z.dtype == np.float32
+    np.testing.assert_array_equal(Z[:, 5:], static)
+    with torch.no_grad():
+        expected = encoder.encoder_(torch.from_numpy(encoder.scaler_.transform(sequences)))
+    np.testing.assert_allclose(Z[:, :5], expected.numpy(), rtol=1e-5, atol=1e-6)
+    # The scaler saw the windows only, never the static columns.
+    np.testing.assert_allclose(encoder.scaler_.mean, sequences.reshape(-1, F).mean(axis=0),
+                               rtol=1e-5, atol=1e-6)
+    assert encoder.n_features_in_ == T * F + S
+    names = encoder.get_feature_names_out()
+    assert list(names[:2]) == ["encoding0", "encoding1"] and names[-1] == "static2"
+
+
+def test_three_dimensional_input_without_static_features() -> None:
+    sequences, _, _ = _windows()
+    encoder = SequenceEncoder(ARCHITECTURE, TRAINING, random_state=1).fit(sequences)
+    np.testing.assert_array_equal(encoder.transform(sequences),
+                                  encoder.transform(flatten_windows(sequences)))
+    refit = SequenceEncoder(ARCHITECTURE, TRAINING, random_state=1).fit(
+        flatten_windows(sequences))
+    np.testing.assert_array_equal(refit.transform(sequences), encoder.transform(sequences))
+    with pytest.raises(ValueError, match="n_static=3"):
+        SequenceEncoder(ARCHITECTURE, TRAINING, n_static=3).fit(sequences)
+
+
+def test_wrong_column_count_is_refused() -> None:
+    sequences, static, _ = _windows()
+    with pytest.raises(ValueError, match=r"expected 27 columns \(6 steps x 4 features \+ 3"):
+        SequenceEncoder(ARCHITECTURE, TRAINING, n_static=S).fit(flatten_windows(sequences))
+    fitted = SequenceEncoder(ARCHITECTURE, TRAINING, n_static=S).fit(
+        flatten_windows(sequences, static))
+    with pytest.raises(ValueError, match="27 features"):
+        fitted.transform(flatten_windows(sequences))
+
+
+def test_from_autoencoder_matches_the_trained_model() -> None:
+    sequences, static, _ = _windows()
+    model, scaler, history = fit_autoencoder(sequences, ARCHITECTURE, TRAINING, seed=3,
+                                             progress=False)
+    encoder = SequenceEncoder.from_autoencoder(model, scaler, n_static=S, history=history)
+    Z = encoder.transform(flatten_windows(sequences, static))
+    with torch.no_grad():
+        expected = model.encode(torch.from_numpy(scaler.transform(sequences))).numpy()
+    np.testing.assert_allclose(Z[:, :5], expected, rtol=1e-5, atol=1e-6)
+    # fit() with the same seed trains the same autoencoder.
+    fitted = SequenceEncoder(ARCHITECTURE, TRAINING, n_static=S, random_state=3).fit(
+        flatten_windows(sequences, static))
+    np.testing.assert_array_equal(fitted.transform(flatten_windows(sequences, static)), Z)
+
+
+def test_copies_and_clones() -> None:
+    sequences, static, _ = _windows()
+    X = flatten_windows(sequences, static)
+    encoder = SequenceEncoder(ARCHITECTURE, TRAINING, n_static=S, random_state=0).fit(X)
+    copied = copy.deepcopy(encoder)  # through __getstate__/__setstate__: arrays, dicts
+    np.testing.assert_array_equal(copied.transform(X), encoder.transform(X))
+    assert copied.autoencoder == ARCHITECTURE and copied.history_.train_loss == \
+        encoder.history_.train_loss
+    fresh = clone(encoder)
+    assert fresh.get_params() == encoder.get_params() and not hasattr(fresh, "encoder_")
+
+
+def _per_learner(n_jobs: int | None) -> MultiClassBalancingEnsemble:
+    member = Pipeline([
+        ("encoder", SequenceEncoder(ARCHITECTURE, TRAINING, n_static=S)),
+        ("svm", make_svm("linear_primal", calibration_cv=3)),
+    ])
+    return MultiClassBalancingEnsemble(member, n_estimators=2, random_state=0, n_jobs=n_jobs)
+
+
+def test_per_learner_placement_trains_one_autoencoder_per_bag() -> None:
+    sequences, static, y = _windows(90)
+    X = flatten_windows(sequences, static)
+    model = _per_learner(None).fit(X, y)
+    encoders = [member.named_steps["encoder"] for member in model.estimators_]
+    assert encoders[0].random_state != encoders[1].random_state
+    for encoder, bag in zip(encoders, model.bags_, strict=True):
+        # Each autoencoder is fitted on its own bag's windows only.
+        np.testing.assert_allclose(encoder.scaler_.mean,
+                                   sequences[bag].reshape(-1, F).mean(axis=0), rtol=1e-5,
+                                   atol=1e-6)
+    assert not torch.equal(encoders[0].encoder_.lstm.weight_ih_l0,
+                           encoders[1].encoder_.lstm.weight_ih_l0)
+    assert model.predict_proba(X).shape == (90, 3)
+
+
+@pytest.mark.slow
+def test_per_learner_members_in_worker_processes_equal_sequential() -> None:
+    # loky workers import torch (seconds); members are pickled there and back and train with
+    # fewer torch threads: same autoencoders, same probabilities.
+    sequences, static, y = _windows(90)
+    X = flatten_windows(sequences, static)
+    serial = _per_learner(None).fit(X, y)
+    parallel = _per_learner(2).fit(X, y)
+    np.testing.assert_array_equal(parallel.predict_proba(X), serial.predict_proba(X))
+
+
+def test_shared_placement_fits_the_ensemble_on_encodings() -> None:
+    sequences, static, y = _windows(90)
+    X = flatten_windows(sequences, static)
+    encoder = SequenceEncoder(ARCHITECTURE, TRAINING, n_static=S, random_state=0).fit(X)
+    ensemble = MultiClassBalancingEnsemble(make_svm("linear_primal", calibration_cv=3),
+                                           n_estimators=2, random_state=0)
+    ensemble.fit(encoder.transform(X), y)
+    predictor = Pipeline([("encoder", encoder), ("mcbe", ensemble)])  # both already fitted
+    np.testing.assert_array_equal(predictor.predict_proba(X),
+                                  ensemble.predict_proba(encoder.transform(X)))
+    assert ensemble.n_features_in_ == 5 + S

@@ -1,0 +1,205 @@
+"""MultiClassBalancingEnsemble: Algorithm 1's bags, soft voting, prefixes of members, seeds,
+scikit-learn conformance and composition (Pipeline, GridSearchCV)."""
+
+from __future__ import annotations
+
+import joblib
+import numpy as np
+import pytest
+from sklearn.base import clone
+from sklearn.linear_model import LogisticRegression
+from sklearn.model_selection import GridSearchCV
+from sklearn.pipeline import Pipeline, make_pipeline
+from sklearn.preprocessing import StandardScaler
+from sklearn.utils.estimator_checks import parametrize_with_checks
+from threadpoolctl import threadpool_limits
+
+from laneintent.config import AETrainConfig, AutoencoderConfig, MCBEConfig, TrainingConfig
+from laneintent.ensemble import MultiClassBalancingEnsemble, balanced_bag_size, make_mcbe
+from laneintent.svm import CalibratedSVM, make_svm
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _single_threaded_blas():  # type: ignore[no-untyped-def]
+    """Tiny problems: BLAS threads only add start-up cost (and contention on a shared box)."""
+    with threadpool_limits(1, user_api="blas"):
+        yield
+
+
+def _data(counts: dict[object, int], n_features: int = 4, seed: int = 0
+          ) -> tuple[np.ndarray, np.ndarray]:
+    """Shuffled samples with the given class counts; class k shifted by k in feature 0."""
+    rng = np.random.default_rng(seed)
+    labels = np.concatenate([[label] * n for label, n in counts.items()])
+    labels = labels[rng.permutation(len(labels))]
+    codes = np.unique(labels, return_inverse=True)[1]
+    X = rng.standard_normal((len(labels), n_features))
+    X[:, 0] += 2.0 * codes
+    return X, labels
+
+
+@pytest.mark.parametrize(
+    ("counts", "majority", "expected_subset"),
+    [
+        ({0: 7, 1: 30}, 1, 7),                    # μ = 1: EasyEnsemble, balanced halves
+        ({0: 7, 1: 50, 2: 10}, 1, 9),             # μ = 2: ⌈17 / 2⌉ = 9
+        ({"a": 5, "b": 6, "c": 60, "d": 8}, "c", 7),  # μ = 3: ⌈19 / 3⌉ = 7, any label
+    ],
+)
+def test_bags_follow_algorithm_1(counts: dict[object, int], majority: object,
+                                 expected_subset: int) -> None:
+    X, y = _data(counts)
+    model = MultiClassBalancingEnsemble(LogisticRegression(), n_estimators=6,
+                                        random_state=0).fit(X, y)
+    assert model.majority_class_ == majority
+    assert model.n_majority_per_bag_ == expected_subset
+    minority = np.flatnonzero(y != majority)
+    majority_subsets = []
+    for bag in model.bags_:
+        assert np.all(np.diff(bag) > 0)  # sorted, no sample twice
+        np.testing.assert_array_equal(bag[y[bag] != majority], minority)  # every minority
+        chosen = bag[y[bag] == majority]
+        assert len(chosen) == expected_subset
+        majority_subsets.append(frozenset(chosen.tolist()))
+    assert len(set(majority_subsets)) == 6  # a fresh majority subset per bag
+    # Over many bags, majority samples are spread out rather than always the same few.
+    assert len(frozenset().union(*majority_subsets)) > expected_subset
+
+
+def test_bag_size_is_an_exact_ceiling() -> None:
+    assert balanced_bag_size([1, 10, 2]) == 2        # 1.5 -> 2
+    assert balanced_bag_size([3, 10, 4]) == 4        # 3.5 -> 4
+    assert balanced_bag_size([10, 3]) == 3
+    assert balanced_bag_size([4, 4, 4]) == 4         # tie: first largest is the majority
+    assert balanced_bag_size([10**9 + 1, 10**10, 10**9]) == 10**9 + 1
+    with pytest.raises(ValueError, match="at least 2 classes"):
+        balanced_bag_size([5])
+
+
+def test_soft_vote_is_the_mean_of_members() -> None:
+    X, y = _data({0: 20, 1: 80, 2: 15})
+    model = MultiClassBalancingEnsemble(LogisticRegression(), n_estimators=4,
+                                        random_state=3).fit(X, y)
+    members = np.stack([m.predict_proba(X) for m in model.estimators_])
+    np.testing.assert_allclose(model.predict_proba(X), members.mean(axis=0), rtol=1e-12)
+    np.testing.assert_array_equal(model.predict_proba_members(X), members)
+    np.testing.assert_array_equal(model.predict(X),
+                                  model.classes_[members.mean(axis=0).argmax(axis=1)])
+
+
+def test_first_k_members_equal_an_ensemble_of_k() -> None:
+    X, y = _data({0: 20, 1: 90, 2: 25})
+    full = MultiClassBalancingEnsemble(make_svm("linear_primal"), n_estimators=5,
+                                       random_state=11).fit(X, y)
+    for k in (1, 3, 5):
+        small = MultiClassBalancingEnsemble(make_svm("linear_primal"), n_estimators=k,
+                                            random_state=11).fit(X, y)
+        np.testing.assert_array_equal(full.predict_proba(X, n_members=k),
+                                      small.predict_proba(X))
+        np.testing.assert_array_equal(full.predict(X, n_members=k), small.predict(X))
+    with pytest.raises(ValueError, match=r"n_members must be an integer in \[1, 5\]"):
+        full.predict_proba(X, n_members=6)
+
+
+def test_one_member_equals_its_base_estimator_on_the_same_bag() -> None:
+    X, y = _data({0: 20, 1: 90, 2: 25})
+    base = make_svm("linear_primal", C=0.3)
+    model = MultiClassBalancingEnsemble(base, n_estimators=1, random_state=5).fit(X, y)
+    bag = model.bags_[0]
+    member_seed = model.estimators_[0].random_state
+    alone = clone(base).set_params(random_state=member_seed).fit(X[bag], y[bag])
+    np.testing.assert_array_equal(model.predict_proba(X), alone.predict_proba(X))
+    # Without randomness in the base learner, no seed needs copying.
+    model = MultiClassBalancingEnsemble(LogisticRegression(), 1, random_state=5).fit(X, y)
+    alone = LogisticRegression().fit(X[model.bags_[0]], y[model.bags_[0]])
+    np.testing.assert_array_equal(model.predict_proba(X), alone.predict_proba(X))
+
+
+def test_same_seed_same_probabilities_other_seed_other_bags() -> None:
+    X, y = _data({0: 20, 1: 90, 2: 25})
+
+    def fit(seed: int) -> MultiClassBalancingEnsemble:
+        return MultiClassBalancingEnsemble(make_svm("linear_primal"), n_estimators=3,
+                                           random_state=seed).fit(X, y)
+
+    a, b, c = fit(7), fit(7), fit(8)
+    np.testing.assert_array_equal(a.predict_proba(X), b.predict_proba(X))
+    assert not np.array_equal(a.bags_[0], c.bags_[0])
+    assert not np.allclose(a.predict_proba(X), c.predict_proba(X))
+    # Each member's nested random_state is its own.
+    seeds = [m.random_state for m in a.estimators_]
+    assert len(set(seeds)) == 3
+
+
+def test_parallel_members_equal_sequential() -> None:
+    X, y = _data({0: 20, 1: 90, 2: 25})
+    kwargs = {"n_estimators": 3, "random_state": 2}
+    serial = MultiClassBalancingEnsemble(make_svm("linear_primal"), **kwargs).fit(X, y)
+    # Threads keep this test fast; worker processes are exercised in test_encoder.py.
+    with joblib.parallel_config(backend="threading"):
+        parallel = MultiClassBalancingEnsemble(make_svm("linear_primal"), n_jobs=2,
+                                               **kwargs).fit(X, y)
+    np.testing.assert_array_equal(serial.predict_proba(X), parallel.predict_proba(X))
+
+
+def test_float32_input_stays_float32_for_members() -> None:
+    X, y = _data({0: 20, 1: 90, 2: 25})
+    seen = []
+
+    class Recorder(LogisticRegression):
+        def fit(self, X, y, sample_weight=None):  # type: ignore[no-untyped-def]
+            seen.append(X.dtype)
+            return super().fit(X, y)
+
+    MultiClassBalancingEnsemble(Recorder(), 2, random_state=0).fit(X.astype(np.float32), y)
+    assert seen == [np.float32, np.float32]
+
+
+def test_default_estimator_is_the_fast_calibrated_svm() -> None:
+    X, y = _data({0: 20, 1: 90, 2: 25})
+    model = MultiClassBalancingEnsemble(n_estimators=2, random_state=0).fit(X, y)
+    assert isinstance(model.estimators_[0], CalibratedSVM)
+    assert model.estimators_[0].kind == "linear_primal"
+    assert model.estimator is None  # the parameter is left untouched
+
+
+def test_single_class_is_refused() -> None:
+    with pytest.raises(ValueError, match="at least 2 classes"):
+        MultiClassBalancingEnsemble(LogisticRegression()).fit(np.zeros((5, 2)), np.ones(5))
+
+
+def test_works_inside_pipeline_and_grid_search() -> None:
+    X, y = _data({0: 30, 1: 120, 2: 30}, seed=4)
+    pipe = make_pipeline(StandardScaler(), MultiClassBalancingEnsemble(
+        make_svm("linear_primal"), n_estimators=2, random_state=0))
+    pipe.fit(X, y)
+    assert pipe.predict_proba(X, n_members=1).shape == (len(y), 3)  # routed to the ensemble
+    search = GridSearchCV(
+        MultiClassBalancingEnsemble(make_svm("linear_primal"), n_estimators=2, random_state=0),
+        {"estimator__C": [1e-4, 1.0]}, cv=3, scoring="balanced_accuracy",
+    ).fit(X, y)
+    best_c = search.best_params_["estimator__C"]
+    assert best_c == 1.0  # C = 1e-4 all but ignores the features
+    assert {m.C for m in search.best_estimator_.estimators_} == {best_c}
+
+
+def test_make_mcbe_builds_both_placements() -> None:
+    shared = make_mcbe(MCBEConfig(n_estimators=3, n_jobs=2), random_state=4)
+    assert isinstance(shared.estimator, CalibratedSVM)
+    assert (shared.n_estimators, shared.n_jobs, shared.random_state) == (3, 2, 4)
+    ae = AETrainConfig(AutoencoderConfig(embedding=16), TrainingConfig(epochs=2))
+    per_learner = make_mcbe(MCBEConfig(encoder_placement="per_learner"), ae)
+    assert isinstance(per_learner.estimator, Pipeline)
+    encoder = per_learner.estimator.named_steps["encoder"]
+    assert encoder.autoencoder.embedding == 16 and encoder.n_static == 7
+    without_static = make_mcbe(MCBEConfig(encoder_placement="per_learner",
+                                          static_features=False), ae)
+    assert without_static.estimator.named_steps["encoder"].n_static == 0
+    with pytest.raises(ValueError, match="needs the autoencoder"):
+        make_mcbe(MCBEConfig(encoder_placement="per_learner"))
+
+
+@parametrize_with_checks([MultiClassBalancingEnsemble(LogisticRegression(), n_estimators=2,
+                                                      random_state=0)])
+def test_scikit_learn_conformance(estimator, check) -> None:  # type: ignore[no-untyped-def]
+    check(estimator)

@@ -1,0 +1,103 @@
+"""The whole DVC pipeline on a tiny simulated configuration, as a user runs it.
+
+``dvc repro`` from a fresh repository, a second ``dvc repro`` that does nothing, and
+``dvc exp run -S mcbe.n_estimators=3`` followed by ``dvc metrics diff`` showing the change.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.slow
+
+TINY = {
+    "download": {"sim": {"duration_s": 50.0, "warmup_s": 40.0}},
+    "train_ae": {"training": {"epochs": 2}, "max_windows": 1500},
+    "mcbe": {"n_estimators": 2},
+    "evaluate": {"bootstrap_resamples": 50},
+    "generalize": {"n_estimators": 2},
+    "baselines": {"training": {"epochs": 2}, "encoder_training": {"epochs": 1},
+                  "imbalance": {"encoder_windows": 500}},
+}
+
+
+def _merge(base: dict, override: dict) -> dict:
+    out = dict(base)
+    for key, value in override.items():
+        out[key] = _merge(base[key], value) if isinstance(value, dict) else value
+    return out
+
+
+def _run(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ)
+    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
+    env.setdefault("GIT_AUTHOR_NAME", "test")
+    env.setdefault("GIT_AUTHOR_EMAIL", "test@example.com")
+    env.setdefault("GIT_COMMITTER_NAME", "test")
+    env.setdefault("GIT_COMMITTER_EMAIL", "test@example.com")
+    result = subprocess.run(args, cwd=cwd, env=env, capture_output=True, text=True)
+    assert result.returncode == 0, f"{' '.join(args)} failed:\n{result.stdout}\n{result.stderr}"
+    return result
+
+
+@pytest.fixture(scope="module")
+def repo(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("pipeline")
+    for name in ("dvc.yaml", "stages", "src"):
+        source = ROOT / name
+        if source.is_dir():
+            shutil.copytree(source, path / name,
+                            ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
+        else:
+            shutil.copy(source, path / name)
+    params = yaml.safe_load((ROOT / "params.yaml").read_text())
+    (path / "params.yaml").write_text(yaml.safe_dump(_merge(params, TINY), sort_keys=False))
+    (path / ".gitignore").write_text("/data\n/models\n")
+    _run(["git", "init", "-q"], path)
+    _run([sys.executable, "-m", "dvc", "init", "-q"], path)
+    _run([sys.executable, "-m", "dvc", "repro"], path)
+    _run(["git", "add", "-A"], path)
+    _run(["git", "commit", "-qm", "tiny pipeline"], path)
+    return path
+
+
+def test_repro_produces_every_metric_and_says_the_data_is_simulated(repo: Path) -> None:
+    evaluate = json.loads((repo / "metrics/evaluate.json").read_text())
+    assert evaluate["n_members"] == 2
+    assert [row["n_members"] for row in evaluate["by_members"]] == [1, 2]
+    assert 0.0 < evaluate["multiclass"]["accuracy"] <= 1.0
+    download = json.loads((repo / "metrics/download.json").read_text())
+    assert download["source"] == "sim"
+    assert set(download["sites"]) == {"us101", "i80"}
+    generalize = json.loads((repo / "metrics/generalize.json").read_text())
+    assert {"AE-SVM", "AE-SVM2", "AE-SVM*", "AE-SVM2*"} <= set(generalize["us101_to_i80"])
+    report = (repo / "metrics/report.md").read_text()
+    assert "The data is simulated" in report
+    for png in ("metrics_vs_members", "lc_probability_vs_ttlc", "confusion", "reliability"):
+        assert (repo / "metrics/plots" / f"{png}.png").stat().st_size > 1000
+
+
+def test_second_repro_does_nothing(repo: Path) -> None:
+    result = _run([sys.executable, "-m", "dvc", "repro"], repo)
+    assert "Running stage" not in result.stdout + result.stderr
+    status = _run([sys.executable, "-m", "dvc", "status"], repo)
+    assert "up to date" in status.stdout
+
+
+def test_experiment_changes_evaluate_metrics(repo: Path) -> None:
+    _run([sys.executable, "-m", "dvc", "exp", "run", "-S", "mcbe.n_estimators=3"], repo)
+    diff = _run([sys.executable, "-m", "dvc", "metrics", "diff", "--json"], repo)
+    changes = json.loads(diff.stdout)
+    evaluate = changes["metrics/evaluate.json"]
+    assert evaluate["n_members"] == {"old": 2, "new": 3, "diff": 1}
+    # stages upstream of the ensemble were not rerun
+    assert "metrics/download.json" not in changes
