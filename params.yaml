@@ -157,18 +157,18 @@ baselines:
   encoder:                    # AE-SVM / AE-SVM* and the comparators' autoencoder
     n_features: 36
     seq_len: 20
-    embedding: 16
+    embedding: 32
     layers: 1
     linear_bottleneck: true
     decoder_width: 2
     dropout: 0.0
   encoder_training:
-    epochs: 8
+    epochs: 12
     batch_size: 256
-    learning_rate: 0.001
+    learning_rate: 0.003
     weight_decay: 0.01
     grad_clip_norm: 0.25
-    patience: 3
+    patience: 4
     validation_fraction: 0.1
     device: auto
   svm:

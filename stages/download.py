@@ -8,14 +8,13 @@ swapped in at the end, so a failed run leaves the previous output untouched.
 from __future__ import annotations
 
 import shutil
-import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import typer
 
-from laneintent.artifacts import write_json, write_parquet
+from laneintent.artifacts import atomic_directory, write_json, write_parquet
 from laneintent.config import BaseConfig, DownloadConfig
 from laneintent.errors import ConfigError
 from laneintent.sites import SiteGeometry, ngsim_geometry, sim_geometry
@@ -65,10 +64,8 @@ def main(
         all_params = load_params(params)
         base = section(all_params, BaseConfig, "base")
         config = section(all_params, DownloadConfig, "download")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
         report: dict[str, object] = {"source": config.source, "sites": {}}
-        try:
+        with atomic_directory(out) as staging:
             for site in base.sites:
                 started = time.perf_counter()
                 geometry, recordings = recordings_for(site, config, base.seed,
@@ -92,12 +89,6 @@ def main(
                     "total": site_totals(per_recording),
                     "wall_s": round(time.perf_counter() - started, 2),
                 }
-            if out.exists():
-                shutil.rmtree(out)
-            staging.rename(out)
-        finally:
-            if staging.exists():
-                shutil.rmtree(staging, ignore_errors=True)
         write_json(report, metrics)
 
     run_stage(run)

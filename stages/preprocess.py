@@ -12,16 +12,14 @@ the previous output untouched and writes no metrics.
 from __future__ import annotations
 
 import ctypes
-import shutil
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import typer
 from tqdm import tqdm
 
-from laneintent.artifacts import write_json
+from laneintent.artifacts import atomic_directory, write_json
 from laneintent.config import BaseConfig, PreprocessConfig
 from laneintent.errors import DataError
 from laneintent.labels import CLASS_NAMES
@@ -106,10 +104,8 @@ def main(
         sites = {site: recording_files(raw / site) for site in base.sites}
         geometries = {site: SiteGeometry.from_json(raw / site / "geometry.json")
                       for site in base.sites}
-        out.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
         report: dict[str, object] = {"skip_reasons": list(SKIP_REASONS), "sites": {}}
-        try:
+        with atomic_directory(out) as staging:
             for site, files in sites.items():
                 started = time.perf_counter()
                 with tqdm(desc=f"preprocess {site}", unit="win", unit_scale=True, total=0,
@@ -117,18 +113,11 @@ def main(
                     reports = preprocess_site(files, geometries[site], config, base.seed,
                                               staging / f"{site}.parquet", progress=bar)
                 site_report = summarise(reports)
-                site_report["wall_s"] = round(time.perf_counter() - started, 2)
                 report["sites"][site] = site_report  # type: ignore[index]
                 w = site_report["windows"]
                 typer.echo(f"{site}: {site_report['windows_total']} windows "
                            f"({w['LCL']} LCL / {w['LK']} LK / {w['LCR']} LCR) "
-                           f"in {site_report['wall_s']} s", err=True)
-            if out.exists():
-                shutil.rmtree(out)
-            staging.rename(out)
-        finally:
-            if staging.exists():
-                shutil.rmtree(staging, ignore_errors=True)
+                           f"in {time.perf_counter() - started:.1f} s", err=True)
         write_json(report, metrics)
 
     run_stage(run)

@@ -11,6 +11,7 @@ from laneintent.config import EvaluateConfig, ImbalanceConfig, SVMConfig
 from laneintent.ensemble import balanced_bag_size
 from laneintent.imbalance import (
     REFERENCE,
+    balanced_test_and_removed,
     comparator_proba,
     lk_to_mean_minority,
     make_comparators,
@@ -18,6 +19,7 @@ from laneintent.imbalance import (
     training_composition,
 )
 from laneintent.labels import LCL, LCR, LK
+from laneintent.modelling import balanced_test_set
 from tests.test_protocol import synthetic_windows, tiny_config
 
 COUNTS = {LCL: 60, LK: 400, LCR: 30}
@@ -152,6 +154,13 @@ def test_class_weights_raise_minority_recall(fitted) -> None:
     for code in (LCL, LCR):
         assert recall("class-weighted SVM", code) > recall("no balancing", code) + 0.2
         assert recall(REFERENCE, code) > recall("no balancing", code) + 0.2
+
+
+def test_the_test_set_is_the_evaluate_stage_s() -> None:
+    _, test = synthetic_windows()
+    kept, removed = balanced_test_and_removed(test, seed=7)
+    np.testing.assert_array_equal(kept.sequences, balanced_test_set(test, 7, "evaluate").sequences)
+    assert len(kept) + len(removed) == len(test) and (removed.labels == LK).all()
 
 
 def test_run_imbalance_compares_all_methods_on_one_test_set() -> None:

@@ -589,9 +589,9 @@ class BaselinesConfig:
     training: TrainingConfig = field(
         default_factory=lambda: TrainingConfig(epochs=40, patience=10)
     )
-    encoder: AutoencoderConfig = field(default_factory=lambda: AutoencoderConfig(embedding=16))
+    encoder: AutoencoderConfig = field(default_factory=lambda: AutoencoderConfig(embedding=32))
     encoder_training: TrainingConfig = field(
-        default_factory=lambda: TrainingConfig(epochs=8, learning_rate=1e-3, patience=3)
+        default_factory=lambda: TrainingConfig(epochs=12, learning_rate=3e-3, patience=4)
     )
     svm: SVMConfig = field(default_factory=SVMConfig)
     imbalance: ImbalanceConfig = field(default_factory=ImbalanceConfig)

@@ -210,18 +210,29 @@ def encode(encoder: SequenceEncoder, windows: WindowSet) -> np.ndarray:
     return encoder.transform(flatten_windows(windows.sequences, static))
 
 
+def balanced_test_and_removed(test_windows: WindowSet, seed: int) -> tuple[WindowSet, WindowSet]:
+    """The ``evaluate`` stage's balanced test set, and the LK windows it leaves out.
+
+    The same rule and random stream as :func:`laneintent.modelling.balanced_test_set` with
+    purpose ``"evaluate"``, so the comparators are scored on the windows of
+    ``metrics/evaluate.json``.
+    """
+    kept, removed = balance(test_windows.labels, rng_for(seed, "balance", "evaluate"))
+    return test_windows.take(kept), test_windows.take(removed)
+
+
 def run_imbalance(train_windows: WindowSet, test_windows: WindowSet, config: BaselinesConfig,
                   measures: EvaluateConfig, seed: int, *, progress: bool = False,
                   log: Log | None = None) -> dict[str, object]:
     """Every comparator on the same encoding and test set: what ``metrics/imbalance.json`` holds.
 
     ``train_windows``: all training windows of all sites (imbalanced, as ``preprocess`` left
-    them); ``test_windows``: all test windows, balanced here (LK discarded at random to the
-    mean LC class count; the discarded ones give ``lk_recall_removed``). ``measures``: the
-    critical TTLC and the bootstrap settings (the ``evaluate`` section).
+    them); ``test_windows``: all test windows, balanced here as the ``evaluate`` stage does
+    (LK discarded at random to the mean LC class count, with its random stream, so the test
+    set is that of ``metrics/evaluate.json``; the discarded ones give ``lk_recall_removed``).
+    ``measures``: the critical TTLC and the bootstrap settings (the ``evaluate`` section).
     """
-    kept, removed = balance(test_windows.labels, rng_for(seed, "imbalance", "test"))
-    test, removed_test = test_windows.take(kept), test_windows.take(removed)
+    test, removed_test = balanced_test_and_removed(test_windows, seed)
     started = time.perf_counter()
     encoder = fit_encoder(train_windows, config, seed, progress=progress)
     x_train, x_test = encode(encoder, train_windows), encode(encoder, test)

@@ -1,0 +1,167 @@
+"""Predictor: loads the stage artifacts and predicts stored and on-the-fly windows alike."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pytest
+
+from laneintent.artifacts_models import AUTOENCODER_FILE, save_autoencoder, save_ensemble
+from laneintent.config import (
+    AETrainConfig,
+    AutoencoderConfig,
+    MCBEConfig,
+    PreprocessConfig,
+    TrainingConfig,
+)
+from laneintent.modelling import (
+    classifier_input,
+    fit_ensemble,
+    load_window_set,
+    shared_encoder,
+    train_autoencoder,
+)
+from laneintent.predictor import Predictor, write_manifest
+from laneintent.schema import validate_trajectories
+from laneintent.sites import sim_geometry
+from laneintent.windows import TrajectoryIndex, preprocess_site
+from tests.conftest import make_trajectories
+
+GEOMETRY = sim_geometry("us101")
+CONFIG = PreprocessConfig(lk_keep=1.0, lk_stride_frames=3, workers=1, test_fraction=0.5)
+AE = AETrainConfig(model=AutoencoderConfig(embedding=4),
+                   training=TrainingConfig(epochs=2, batch_size=64, device="cpu"))
+
+
+def _lane_of(x: np.ndarray) -> np.ndarray:
+    borders = np.array([GEOMETRY.lane(k).left for k in range(1, 7)] + [GEOMETRY.lane(6).right])
+    return np.clip(np.searchsorted(borders, x, side="right"), 1, 6)
+
+
+def _scene() -> pa.Table:
+    rng = np.random.default_rng(0)
+    frames = np.arange(160)
+    columns: dict[str, list[np.ndarray]] = {k: [] for k in
+                                            ("vehicle_id", "frame", "local_x", "local_y",
+                                             "lane_id", "speed")}
+    vid = 0
+    for lane in (2, 3, 4):
+        for change in (0, -1, 1):
+            for y0 in (150.0, 190.0):
+                vid += 1
+                spec = GEOMETRY.lane(lane)
+                start = (spec.left + spec.right) / 2
+                shift = change * spec.width / (1 + np.exp(-(frames - 100) / 8.0))
+                x = start + shift + rng.normal(0, 0.05, len(frames))
+                columns["vehicle_id"].append(np.full(len(frames), vid))
+                columns["frame"].append(frames + 1)
+                columns["local_x"].append(x)
+                columns["local_y"].append(y0 + 2.0 * lane + 1.5 * frames)
+                columns["lane_id"].append(_lane_of(x))
+                columns["speed"].append(np.full(len(frames), 15.0))
+    flat = {k: np.concatenate(v) for k, v in columns.items()}
+    return validate_trajectories(make_trajectories(flat), "scene", GEOMETRY.lane_ids)
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, pa.Table]:
+    root = tmp_path_factory.mktemp("predictor")
+    table = _scene()
+    import pyarrow.parquet as pq
+
+    pq.write_table(table, root / "rec.parquet")
+    preprocess_site([root / "rec.parquet"], GEOMETRY, CONFIG, 0, root / "us101.parquet")
+    train = load_window_set([root / "us101.parquet"], None)
+    mcbe = MCBEConfig(n_estimators=2)
+    model, scaler, history = train_autoencoder(train, AE, seed=0, progress=False)
+    encoder = shared_encoder(model, scaler, mcbe, AE)
+    ensemble = fit_ensemble(train, mcbe, AE, encoder, seed=0)
+    models = root / "models"
+    save_autoencoder(models / "ae" / AUTOENCODER_FILE, model, scaler, history)
+    save_ensemble(models / "mcbe", ensemble)
+    write_manifest(models / "mcbe", mcbe=mcbe, train_ae=AE, preprocess=CONFIG,
+                   sites=("us101",))
+    return models, root / "us101.parquet", table
+
+
+def test_scene_has_all_three_classes(trained: tuple[Path, Path, pa.Table]) -> None:
+    _, windows, _ = trained
+    counts = load_window_set([windows], None).class_counts()
+    assert min(counts.values()) > 0
+
+
+def test_loaded_predictor_equals_the_in_memory_models(
+    trained: tuple[Path, Path, pa.Table],
+) -> None:
+    models, windows, _ = trained
+    data = load_window_set([windows], None)
+    predictor = Predictor.load(models)
+    direct = predictor.ensemble.predict_proba(classifier_input(data, predictor.mcbe,
+                                                               predictor.encoder))
+    table = predictor.predict_file(windows)
+    proba = np.stack([table.column(f"p_{c}").to_numpy() for c in ("LCL", "LK", "LCR")], 1)
+    np.testing.assert_allclose(proba, direct, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(proba.sum(axis=1), 1.0, atol=1e-9)
+    assert Predictor.load(models, n_members=1).predict_windows(
+        data.sequences[:3], data.static[:3]).shape == (3, 3)
+
+
+def test_window_built_from_trajectories_predicts_like_the_stored_window(
+    trained: tuple[Path, Path, pa.Table],
+) -> None:
+    models, windows, table = trained
+    predictor = Predictor.load(models)
+    stored = predictor.predict_file(windows)
+    pick = np.linspace(0, stored.num_rows - 1, 12).astype(int)
+    vehicles = stored.column("vehicle_id").to_numpy()[pick]
+    frames = stored.column("frame").to_numpy()[pick]
+    live = predictor.predict_vehicle(predictor.index(table, GEOMETRY), vehicles, frames)
+    expected = np.stack([stored.column(f"p_{c}").to_numpy()[pick] for c in
+                         ("LCL", "LK", "LCR")], 1)
+    np.testing.assert_allclose(live, expected, rtol=0, atol=1e-6)
+
+
+def test_predict_cli_prints_and_writes(trained: tuple[Path, Path, pa.Table],
+                                       tmp_path: Path) -> None:
+    import json
+
+    import pyarrow.parquet as pq
+    from typer.testing import CliRunner
+
+    from laneintent.cli import app
+
+    models, windows, table = trained
+    runner = CliRunner()
+    result = runner.invoke(app, ["predict", "--models", str(models), "--windows", str(windows),
+                                 "--out", str(tmp_path / "p.parquet")])
+    assert result.exit_code == 0, result.output
+    assert pq.read_table(tmp_path / "p.parquet").num_rows == pq.read_metadata(windows).num_rows
+    raw = tmp_path / "raw"
+    raw.mkdir()
+    pq.write_table(table, raw / "rec.parquet")
+    GEOMETRY.to_json(raw / "geometry.json")
+    frame = int(pq.read_table(windows).column("frame")[0].as_py())
+    vehicle = int(pq.read_table(windows).column("vehicle_id")[0].as_py())
+    result = runner.invoke(app, ["predict", "--models", str(models), "--trajectories",
+                                 str(raw / "rec.parquet"), "--vehicle", str(vehicle),
+                                 "--frame", str(frame)])
+    assert result.exit_code == 0, result.output
+    row = json.loads(result.stdout.splitlines()[-1])
+    assert row["vehicle_id"] == vehicle
+    assert sum(row[f"p_{c}"] for c in ("LCL", "LK", "LCR")) == pytest.approx(1.0)
+    result = runner.invoke(app, ["predict", "--models", str(tmp_path / "none"), "--windows",
+                                 str(windows)])
+    assert result.exit_code == 1
+    assert "model manifest not found" in result.output
+
+
+def test_repeated_predictions_on_one_index_are_identical(trained: tuple[Path, Path, pa.Table]) -> None:
+    models, _, table = trained
+    predictor = Predictor.load(models)
+    index = TrajectoryIndex(table, GEOMETRY, replace(CONFIG.smoothing))
+    first = predictor.predict_vehicle(index, [1], [80])
+    second = predictor.predict_vehicle(index, [1], [80])
+    np.testing.assert_array_equal(first, second)
