@@ -181,7 +181,7 @@ baselines:
     members: [5, 20]          # ensemble sizes of EasyEnsemble, BalancedBagging and MCBE
     smote_neighbours: 5
     n_jobs: 1
-  torch_threads: 1            # torch CPU threads (0 = torch's default); 1 is fastest for these small nets
+  threads: 1                  # CPU threads of torch and BLAS (0 = library defaults); 1 is fastest for these small models
 
 generalize:
   n_estimators: 5             # ensemble size of AE-SVM5 / AE-SVM5* (paper: 5)

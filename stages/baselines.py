@@ -19,11 +19,13 @@ Both files are computed before either is written, each written atomically.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from pathlib import Path
 
 import torch
 import typer
+from threadpoolctl import threadpool_limits
 
 from laneintent.artifacts import write_json
 from laneintent.config import BaseConfig, BaselinesConfig, EvaluateConfig
@@ -56,8 +58,14 @@ def main(
         base = section(all_params, BaseConfig, "base")
         config = section(all_params, BaselinesConfig, "baselines")
         measures = section(all_params, EvaluateConfig, "evaluate")
-        if config.torch_threads:
-            torch.set_num_threads(config.torch_threads)
+        if config.threads:
+            torch.set_num_threads(config.threads)
+        limits = (threadpool_limits(config.threads) if config.threads
+                  else contextlib.nullcontext())
+        with limits:
+            compute(base, config, measures)
+
+    def compute(base: BaseConfig, config: BaselinesConfig, measures: EvaluateConfig) -> None:
         files = window_files(windows, base.sites)
         train, test = load_window_set(files, "train"), load_window_set(files, "test")
         _echo(f"baselines: {len(train)} training windows {train.class_counts()}, "

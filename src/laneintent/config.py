@@ -571,9 +571,10 @@ class BaselinesConfig:
     by the shared loop (``training``: AdamW, paper lr 1e-4, clip 0.25, early stopping);
     AE-SVM and AE-SVM★ are one autoencoder (``encoder``, trained by ``encoder_training``) and
     one ``svm`` each. The measures' settings (critical TTLC, bootstrap) are the ``evaluate``
-    section's. ``torch_threads``: torch's intra-op CPU threads (0 = torch's default); these
-    networks are small, and one thread trained the SP-LSTM 7x faster than two on a busy
-    2-core machine (threads spin waiting for each other).
+    section's. ``threads``: CPU threads of torch and of BLAS (0 = the libraries' defaults);
+    the networks and SVM problems here are small, and on a busy 2-core machine one thread
+    trained the SP-LSTM 7x and a small autoencoder 100x faster than two, whose threads spin
+    waiting for each other.
 
     Defaults are small so the stage takes about 2 minutes on 2 CPU cores with the default
     simulated data. Paper sizes: ``encoder.embedding`` 512, ``training.epochs`` and
@@ -595,7 +596,7 @@ class BaselinesConfig:
     )
     svm: SVMConfig = field(default_factory=SVMConfig)
     imbalance: ImbalanceConfig = field(default_factory=ImbalanceConfig)
-    torch_threads: int = field(default=1, metadata=_range(min=0, max=1024))
+    threads: int = field(default=1, metadata=_range(min=0, max=1024))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -27,7 +27,7 @@ SITES = ("us101", "i80")
 
 @pytest.fixture(autouse=True)
 def restore_torch_threads():
-    """The stage sets torch's thread count (``baselines.torch_threads``); put it back."""
+    """The stage sets torch's thread count (``baselines.threads``); put it back."""
     threads = torch.get_num_threads()
     yield
     torch.set_num_threads(threads)
