@@ -64,6 +64,8 @@ def repo(tmp_path_factory: pytest.TempPathFactory) -> Path:
     (path / ".gitignore").write_text("/data\n/models\n")
     _run(["git", "init", "-q"], path)
     _run([sys.executable, "-m", "dvc", "init", "-q"], path)
+    _run(["git", "add", "-A"], path)
+    _run(["git", "commit", "-qm", "fresh clone"], path)
     _run([sys.executable, "-m", "dvc", "repro"], path)
     _run(["git", "add", "-A"], path)
     _run(["git", "commit", "-qm", "tiny pipeline"], path)
