@@ -91,6 +91,7 @@ stages:
       - stages/_common.py
       - stages/_models.py
       - src/laneintent/artifacts_models.py
+      - src/laneintent/svm.py
       - src/laneintent/artifacts.py
       - src/laneintent/config.py
       - src/laneintent/encoder.py

@@ -14,6 +14,7 @@ Needs trained models and data, e.g. after ``dvc repro``::
 
 from __future__ import annotations
 
+import os
 import platform
 import statistics
 import time
@@ -46,6 +47,8 @@ def main(
 ) -> None:
     """Time one-vehicle and batch prediction."""
     torch.set_num_threads(1)
+    # Latency tails on a shared machine follow its load: recorded with the result.
+    load_before = round(os.getloadavg()[0], 2)
     predictor = Predictor.load(models)
     geometry = SiteGeometry.from_json(raw / site / "geometry.json")
     recording = sorted((raw / site).glob("*.parquet"))[0]
@@ -82,7 +85,8 @@ def main(
         else None,
         "encoder_placement": predictor.mcbe.encoder_placement,
         "targets": {"p99_ms_one_vehicle": 2.0, "batch_windows_per_s": 20000},
-        "machine": {"cpus_one_vehicle": 1, "platform": platform.platform(),
+        "machine": {"cpus_one_vehicle": 1, "cpus": os.cpu_count(),
+                    "load_average_1min_before": load_before, "platform": platform.platform(),
                     "torch": torch.__version__},
     }
     write_json(result, out)

@@ -13,18 +13,18 @@ from pathlib import Path
 import typer
 
 from laneintent.artifacts import write_json
-from laneintent.artifacts_models import load_autoencoder, load_ensemble
+from laneintent.artifacts_models import load_ensemble
 from laneintent.config import AETrainConfig, BaseConfig, EvaluateConfig, MCBEConfig
 from laneintent.evaluation import ensemble_proba, evaluate_members
 from laneintent.modelling import (
     balanced_test_set,
+    load_shared_encoder,
     load_window_set,
     member_probabilities,
-    shared_encoder,
 )
 from laneintent.plots import write_figures, write_plot_data
 from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
-from stages._models import AE_FILE, window_files
+from stages._models import window_files
 
 app = typer.Typer(add_completion=False, help=__doc__)
 
@@ -48,10 +48,7 @@ def main(
         config = section(all_params, EvaluateConfig, "evaluate")
         test = balanced_test_set(load_window_set(window_files(windows, base.sites), "test"),
                                  base.seed, "evaluate")
-        encoder = None
-        if mcbe_config.encoder_placement == "shared":
-            model, scaler, _ = load_autoencoder(ae / AE_FILE)
-            encoder = shared_encoder(model, scaler, mcbe_config, ae_config)
+        encoder = load_shared_encoder(ae, mcbe_config, ae_config)
         ensemble = load_ensemble(mcbe)
         proba = member_probabilities(ensemble, test, mcbe_config, encoder)
         result = evaluate_members(test.labels, proba, test.ttlc, test.vehicles, config,

@@ -14,13 +14,13 @@ import numpy as np
 import typer
 
 from laneintent.artifacts import write_json
-from laneintent.artifacts_models import load_autoencoder, save_ensemble
+from laneintent.artifacts_models import save_ensemble
 from laneintent.config import AETrainConfig, BaseConfig, MCBEConfig, PreprocessConfig
 from laneintent.labels import CLASS_NAMES
-from laneintent.modelling import fit_ensemble, load_window_set, shared_encoder
+from laneintent.modelling import fit_ensemble, load_shared_encoder, load_window_set
 from laneintent.predictor import write_manifest
 from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
-from stages._models import AE_FILE, window_files
+from stages._models import window_files
 
 app = typer.Typer(add_completion=False, help=__doc__)
 
@@ -42,10 +42,7 @@ def main(
         config = section(all_params, MCBEConfig, "mcbe")
         preprocess = section(all_params, PreprocessConfig, "preprocess")
         train = load_window_set(window_files(windows, base.sites), "train")
-        encoder = None
-        if config.encoder_placement == "shared":
-            model, scaler, _ = load_autoencoder(ae / AE_FILE)
-            encoder = shared_encoder(model, scaler, config, ae_config)
+        encoder = load_shared_encoder(ae, config, ae_config)
         ensemble = fit_ensemble(train, config, ae_config, encoder, base.seed)
         save_ensemble(out, ensemble)
         write_manifest(out, mcbe=config, train_ae=ae_config, preprocess=preprocess,

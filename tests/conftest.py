@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 import pyarrow as pa
 import pytest
+import torch
 
 from laneintent.schema import TRAJECTORY_SCHEMA
 
@@ -32,3 +35,13 @@ def make_trajectories(rows: dict[str, np.ndarray | list], *, site: str = "us101"
 def trajectories() -> type:
     """The :func:`make_trajectories` builder, as a fixture."""
     return make_trajectories
+
+
+@pytest.fixture(autouse=True, scope="session")
+def one_torch_thread() -> Iterator[None]:
+    """The test models are tiny: one intra-op thread is faster, and on a shared 2-core machine
+    two threads spin-wait for each other (up to ~100x slower)."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)

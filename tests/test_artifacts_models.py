@@ -26,14 +26,6 @@ from laneintent.svm import make_svm
 from laneintent.training import fit_autoencoder
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_torch_thread():  # type: ignore[no-untyped-def]
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
-
-
 def _windows(n: int = 60, T: int = 6, F: int = 4, seed: int = 0
              ) -> tuple[np.ndarray, np.ndarray]:
     rng = np.random.default_rng(seed)

@@ -9,15 +9,6 @@ from torch import nn
 from laneintent.models import AutoencoderConfig, LSTMAutoencoder
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_torch_thread():  # type: ignore[no-untyped-def]
-    """Tiny models: one thread is faster, and the shared test machine has two cores."""
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
-
-
 @pytest.mark.parametrize("linear_bottleneck", [True, False])
 @pytest.mark.parametrize("layers", [1, 2])
 def test_shapes(linear_bottleneck: bool, layers: int) -> None:

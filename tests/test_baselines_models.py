@@ -27,17 +27,6 @@ from laneintent.models.baselines import (
 from laneintent.schema import FEATURE_NAMES, SV_SLOTS
 from laneintent.training import train_model
 
-
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """Tiny networks: one intra-op thread (two spin-wait for each other on a busy machine,
-    ~100x slower here); restored afterwards."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 SMALL_HEAD = MLPHeadConfig(hidden=(16, 8), batch_norm=(True, False), dropout=(0.1, 0.0))
 MODELS = {
     "V-CNN": lambda: VanillaCNN(VanillaCNNConfig(head=SMALL_HEAD)),

@@ -21,14 +21,6 @@ ARCHITECTURE = AutoencoderConfig(n_features=F, seq_len=T, embedding=5)
 TRAINING = TrainingConfig(epochs=3, batch_size=16, learning_rate=1e-2, device="cpu")
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_torch_thread():  # type: ignore[no-untyped-def]
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
-
-
 def _windows(n: int = 60, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     rng = np.random.default_rng(seed)
     y = rng.choice(3, size=n, p=[0.2, 0.6, 0.2])
@@ -67,6 +59,31 @@ def test_transform_is_encoding_then_static_columns() -> None:
     assert encoder.n_features_in_ == T * F + S
     names = encoder.get_feature_names_out()
     assert list(names[:2]) == ["encoding0", "encoding1"] and names[-1] == "static2"
+
+
+@pytest.mark.parametrize("n_static", [S, 0])
+def test_encode_equals_transform_of_the_flattened_windows(n_static: int) -> None:
+    sequences, static, _ = _windows()
+    static = static if n_static else None
+    encoder = SequenceEncoder(ARCHITECTURE, TRAINING, n_static=n_static,
+                              random_state=0).fit(flatten_windows(sequences, static))
+    expected = encoder.transform(flatten_windows(sequences, static))
+    np.testing.assert_array_equal(encoder.encode(sequences, static), expected)
+    # One window alone (LSTM kernels round by batch size, so against transform of one row).
+    first = None if static is None else static[:1]
+    np.testing.assert_array_equal(encoder.encode(sequences[:1], first),
+                                  encoder.transform(flatten_windows(sequences[:1], first)))
+    np.testing.assert_array_equal(
+        encoder.encode(sequences.astype(np.float64), static, device=torch.device("cpu")),
+        expected)
+    with pytest.raises(ValueError, match=r"expected sequences of shape \(N, 6, 4\)"):
+        encoder.encode(sequences[:, 1:], static)
+    with pytest.raises(ValueError, match="static features of shape"):
+        encoder.encode(sequences, np.zeros((len(sequences), n_static + 1), np.float32))
+    broken = sequences.copy()
+    broken[3, 2, 1] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        encoder.encode(broken, static)
 
 
 def test_three_dimensional_input_without_static_features() -> None:

@@ -131,6 +131,42 @@ def test_same_seed_same_probabilities_other_seed_other_bags() -> None:
     assert len(set(seeds)) == 3
 
 
+@pytest.mark.parametrize("kind", ["svc_linear", "linear_primal"])
+@pytest.mark.parametrize("counts", [{0: 20, 1: 90}, {0: 20, 1: 90, 2: 25}])
+def test_linear_members_are_scored_stacked_with_their_own_probabilities(
+    kind: str, counts: dict[object, int],
+) -> None:
+    X, y = _data(counts, seed=4)
+    model = MultiClassBalancingEnsemble(make_svm(kind, calibration_cv=3), n_estimators=3,
+                                        random_state=1).fit(X, y)
+    assert model.linear_scorer() is not None
+    Q = np.vstack([X, 5.0 * np.random.default_rng(0).standard_normal((50, X.shape[1]))])
+    members = np.stack([m.predict_proba(Q) for m in model.estimators_])
+    for k in (1, 2, 3):
+        np.testing.assert_allclose(model.predict_proba_members(Q, n_members=k), members[:k],
+                                   rtol=0, atol=1e-10)
+        np.testing.assert_allclose(model.predict_proba(Q, n_members=k),
+                                   members[:k].mean(axis=0), rtol=0, atol=1e-10)
+
+
+def test_a_member_that_lacks_a_class_gets_zero_there_on_both_paths() -> None:
+    X, y = _data({0: 20, 1: 90, 2: 25})
+    model = MultiClassBalancingEnsemble(make_svm("linear_primal"), n_estimators=2,
+                                        random_state=0).fit(X, y)
+    # Algorithm 1 puts every class in every bag; a member swapped in by hand may lack one.
+    without_first = y != 0
+    model.estimators_[1] = make_svm("linear_primal").fit(X[without_first], y[without_first])
+    expected = model.estimators_[0].predict_proba(X)
+    expected[:, 1:] += model.estimators_[1].predict_proba(X)
+    expected /= 2
+    np.testing.assert_allclose(model.predict_proba(X), expected, rtol=0, atol=1e-10)
+    generic = MultiClassBalancingEnsemble(LogisticRegression(), n_estimators=2,
+                                          random_state=0).fit(X, y)
+    generic.estimators_[1] = LogisticRegression().fit(X[without_first], y[without_first])
+    assert generic.linear_scorer() is None
+    assert np.all(generic.predict_proba_members(X)[1][:, 0] == 0)
+
+
 def test_parallel_members_equal_sequential() -> None:
     X, y = _data({0: 20, 1: 90, 2: 25})
     kwargs = {"n_estimators": 3, "random_state": 2}
@@ -200,6 +236,10 @@ def test_make_mcbe_builds_both_placements() -> None:
 
 
 @parametrize_with_checks([MultiClassBalancingEnsemble(LogisticRegression(), n_estimators=2,
-                                                      random_state=0)])
+                                                      random_state=0),
+                          # The stacked linear-SVM scoring path (see linear_scorer).
+                          MultiClassBalancingEnsemble(make_svm("linear_primal",
+                                                               calibration_cv=2),
+                                                      n_estimators=2, random_state=0)])
 def test_scikit_learn_conformance(estimator, check) -> None:  # type: ignore[no-untyped-def]
     check(estimator)

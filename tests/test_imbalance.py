@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import torch
 from imblearn.under_sampling import RandomUnderSampler
 
 from laneintent.config import EvaluateConfig, ImbalanceConfig, SVMConfig
@@ -24,15 +23,6 @@ from tests.test_protocol import synthetic_windows, tiny_config
 
 COUNTS = {LCL: 60, LK: 400, LCR: 30}
 MEMBERS = (2, 3)
-
-
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """Tiny networks: one intra-op thread (see tests/test_protocol.py)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 def blobs(seed: int = 0, spread: float = 1.0) -> tuple[np.ndarray, np.ndarray]:

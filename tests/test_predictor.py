@@ -158,10 +158,30 @@ def test_predict_cli_prints_and_writes(trained: tuple[Path, Path, pa.Table],
     assert "model manifest not found" in result.output
 
 
-def test_repeated_predictions_on_one_index_are_identical(trained: tuple[Path, Path, pa.Table]) -> None:
+def test_repeated_predictions_on_one_index_are_identical(
+    trained: tuple[Path, Path, pa.Table],
+) -> None:
     models, _, table = trained
     predictor = Predictor.load(models)
     index = TrajectoryIndex(table, GEOMETRY, replace(CONFIG.smoothing))
     first = predictor.predict_vehicle(index, [1], [80])
     second = predictor.predict_vehicle(index, [1], [80])
     np.testing.assert_array_equal(first, second)
+
+
+def test_fast_path_equals_the_members_own_probabilities(
+    trained: tuple[Path, Path, pa.Table],
+) -> None:
+    models, windows, _ = trained
+    data = load_window_set([windows], None)
+    for n_members in (None, 1):
+        predictor = Predictor.load(models, n_members=n_members)
+        assert predictor._scorer is not None  # stacked linear members, validation skipped
+        rows = classifier_input(data, predictor.mcbe, predictor.encoder)
+        members = predictor.ensemble.estimators_[:n_members or 2]
+        expected = np.mean([m.predict_proba(rows) for m in members], axis=0)
+        got = predictor.predict_windows(data.sequences, data.static)
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(predictor.predict_windows(data.sequences[:1],
+                                                             data.static[:1]),
+                                   expected[:1], rtol=0, atol=1e-10)

@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-import torch
 
 from laneintent.config import (
     AutoencoderConfig,
@@ -34,16 +33,6 @@ from laneintent.protocol import (
     undersample,
     undersample_split,
 )
-
-
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """Tiny networks: one intra-op thread (two spin-wait for each other on a busy machine,
-    ~100x slower here); restored afterwards."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 def synthetic_windows(n_lcl: int = 6, n_lcr: int = 4, n_lk: int = 12, lk_per_vehicle: int = 30,

@@ -17,6 +17,7 @@ from threadpoolctl import threadpool_limits
 from laneintent.labels import CLASS_CODES
 from laneintent.svm import (
     CalibratedSVM,
+    LinearEnsembleScorer,
     PrimalLinearSVC,
     _ovo_votes,
     fit_squared_hinge,
@@ -156,6 +157,77 @@ def test_c_is_a_direct_parameter() -> None:
     assert model.get_params()["C"] == 3.0
     model.set_params(C=0.5).fit(*_three_class(90))
     assert model.calibrated_.estimator.C == 0.5
+
+
+def _members(kind: str, n_classes: int, n_members: int = 3, labels: np.ndarray | None = None
+             ) -> tuple[list[CalibratedSVM], np.ndarray, np.ndarray]:
+    """Members fitted on different random halves of one problem, and the problem."""
+    X, y = make_classification(n_samples=240, n_features=5, n_informative=3, n_redundant=0,
+                               n_classes=n_classes, n_clusters_per_class=1,
+                               weights=[0.25, 0.5, 0.25][:n_classes] if n_classes == 3 else
+                               [0.3, 0.7], random_state=n_classes)
+    if labels is not None:
+        y = labels[y]
+    rng = np.random.default_rng(1)
+    members = []
+    for seed in range(n_members):
+        half = rng.choice(len(y), len(y) // 2, replace=False)
+        members.append(make_svm(kind, C=0.5, calibration_cv=3, random_state=seed)
+                       .fit(X[half], y[half]))
+    return members, X, y
+
+
+@pytest.mark.parametrize("kind", ["svc_linear", "linear_primal"])
+@pytest.mark.parametrize("n_classes", [2, 3])
+def test_linear_scorer_equals_the_members_probabilities(kind: str, n_classes: int) -> None:
+    members, X, y = _members(kind, n_classes)
+    scorer = LinearEnsembleScorer.from_members(members, np.unique(y))
+    assert scorer is not None
+    rng = np.random.default_rng(2)
+    # Training-like rows, rows far outside (saturated sigmoids, one-sided votes), float32.
+    queries = [X, 8.0 * rng.standard_normal((200, X.shape[1])), X[:7].astype(np.float32),
+               X[3:4]]
+    for Q in queries:
+        reference = np.stack([m.predict_proba(Q) for m in members])
+        for k in (1, 2, 3):
+            got = scorer.predict_proba_members(Q, n_members=k)
+            assert got.shape == (k, len(Q), n_classes)
+            np.testing.assert_allclose(got, reference[:k], rtol=0, atol=1e-10)
+            if kind == "linear_primal":  # the member's own operations: bit for bit
+                np.testing.assert_array_equal(got, reference[:k])
+            np.testing.assert_allclose(scorer.predict_proba(Q, n_members=k),
+                                       reference[:k].mean(axis=0), rtol=0, atol=1e-10)
+    # The members disagree, so this is not one member scored three times.
+    assert not np.allclose(reference[0], reference[1], atol=1e-3)
+    with pytest.raises(ValueError, match=r"n_members must be an integer in \[1, 3\]"):
+        scorer.predict_proba(X, n_members=4)
+    with pytest.raises(ValueError, match=r"expected X of shape \(N, 5\)"):
+        scorer.predict_proba(X[:, :4])
+
+
+def test_linear_scorer_places_a_member_without_a_class_and_keeps_string_labels() -> None:
+    labels = np.array(["LCL", "LK", "LCR"])
+    members, X, y = _members("linear_primal", 3, n_members=2, labels=labels)
+    classes = np.unique(y)  # sorted: LCL, LCR, LK
+    two = y != "LCL"
+    members.insert(1, make_svm("svc_linear", calibration_cv=3, random_state=0)
+                   .fit(X[two], y[two]))
+    scorer = LinearEnsembleScorer.from_members(members, classes)
+    assert scorer is not None and len(scorer.groups) == 2
+    reference = np.zeros((3, len(X), 3))
+    reference[[0, 2]] = [m.predict_proba(X) for m in (members[0], members[2])]
+    reference[1][:, np.searchsorted(classes, members[1].classes_)] = members[1].predict_proba(X)
+    np.testing.assert_allclose(scorer.predict_proba_members(X), reference, rtol=0, atol=1e-10)
+    assert np.all(reference[1][:, 0] == 0) and np.all(reference[1][:, 1:] > 0)
+
+
+def test_linear_scorer_declines_other_members() -> None:
+    from sklearn.linear_model import LogisticRegression
+
+    members, X, y = _members("linear_primal", 3, n_members=2)
+    other = LogisticRegression().fit(X, y)
+    assert LinearEnsembleScorer.from_members([members[0], other], np.unique(y)) is None
+    assert LinearEnsembleScorer.from_members([CalibratedSVM()], np.unique(y)) is None  # unfitted
 
 
 @parametrize_with_checks(

@@ -20,15 +20,6 @@ from laneintent.training import (
 )
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_torch_thread():  # type: ignore[no-untyped-def]
-    """Tiny models: one thread is faster, and the shared test machine has two cores."""
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
-
-
 def trajectory_like_windows(n: int, seed: int = 0, T: int = 20, F: int = 36) -> np.ndarray:
     """Windows whose 36 features mix three smooth curves (offset, drift, curvature) + noise,
     like kinematic features of a vehicle and its neighbours: compressible, as real windows."""

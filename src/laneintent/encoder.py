@@ -215,6 +215,47 @@ class SequenceEncoder(TransformerMixin, BaseEstimator):
         )
         return np.hstack([encodings, static]).astype(np.float32, copy=False)
 
+    def encode(self, sequences: np.ndarray, static: np.ndarray | None = None, *,
+               device: torch.device | None = None) -> np.ndarray:
+        """``transform(flatten_windows(sequences, static))`` for windows already in shape.
+
+        The same values, without scikit-learn's input validation, which costs more than the
+        LSTM itself for one window (the predictor's one-vehicle path). Shapes and finiteness
+        are still checked.
+
+        Parameters
+        ----------
+        sequences
+            ``(N, T, F)`` windows in original units.
+        static
+            ``(N, S)`` static columns, ``S = n_static``; ``None`` when ``n_static = 0``.
+        device
+            Where to run the encoder; ``None`` = ``training.device`` (resolved per call).
+
+        Returns
+        -------
+        ndarray of shape (N, E + S), float32
+        """
+        check_is_fitted(self, "encoder_")
+        config = self.autoencoder_config_
+        n_static = self._n_static()
+        sequences = np.asarray(sequences, dtype=np.float32)
+        if sequences.ndim != 3 or sequences.shape[1:] != (config.seq_len, config.n_features):
+            raise ValueError(f"expected sequences of shape (N, {config.seq_len}, "
+                             f"{config.n_features}), got {sequences.shape}")
+        static = (np.zeros((len(sequences), 0), dtype=np.float32) if static is None
+                  else np.asarray(static, dtype=np.float32))
+        if static.shape != (len(sequences), n_static):
+            raise ValueError(f"expected static features of shape ({len(sequences)}, "
+                             f"{n_static}), got {static.shape}")
+        if not (np.isfinite(sequences).all() and np.isfinite(static).all()):
+            raise ValueError("Input X contains NaN or infinity.")
+        encodings = encode_sequences(
+            self.encoder_, self.scaler_, sequences,
+            device=self.training_config_.device if device is None else device,
+        )
+        return np.hstack([encodings, static]).astype(np.float32, copy=False)
+
     def get_feature_names_out(self, input_features: Any = None) -> np.ndarray:
         """``encoding0 … encoding{E-1}`` followed by the static columns' names."""
         check_is_fitted(self, "encoder_")

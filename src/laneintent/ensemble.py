@@ -17,6 +17,8 @@ from sklearn.utils import check_random_state
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from laneintent.svm import LinearEnsembleScorer
+
 if TYPE_CHECKING:
     from laneintent.config import AETrainConfig, MCBEConfig
 
@@ -224,6 +226,18 @@ class MultiClassBalancingEnsemble(ClassifierMixin, BaseEstimator):
         aligned[:, np.searchsorted(self.classes_, member_classes)] = proba
         return aligned
 
+    def linear_scorer(self, n_members: int | None = None) -> LinearEnsembleScorer | None:
+        """The first ``n_members`` members as one :class:`~laneintent.svm.LinearEnsembleScorer`.
+
+        ``None`` unless every one of them is a linear calibrated SVM
+        (:class:`~laneintent.svm.CalibratedSVM`); its probabilities equal the members' own.
+        Build it once to score many small batches fast (e.g. :class:`~laneintent.predictor.
+        Predictor`); it does not follow later changes of the members.
+        """
+        check_is_fitted(self)
+        k = self._n_members(n_members)
+        return LinearEnsembleScorer.from_members(self.estimators_[:k], self.classes_)
+
     def predict_proba_members(self, X: Any, n_members: int | None = None) -> np.ndarray:
         """Class probabilities of each of the first ``n_members`` members.
 
@@ -234,6 +248,9 @@ class MultiClassBalancingEnsemble(ClassifierMixin, BaseEstimator):
         check_is_fitted(self)
         X = validate_data(self, X, reset=False, dtype="numeric")
         k = self._n_members(n_members)
+        scorer = self.linear_scorer(k)
+        if scorer is not None:
+            return scorer.predict_proba_members(X)
         return np.stack([self._member_proba(m, X) for m in self.estimators_[:k]])
 
     def predict_proba(self, X: Any, n_members: int | None = None) -> np.ndarray:
@@ -255,6 +272,9 @@ class MultiClassBalancingEnsemble(ClassifierMixin, BaseEstimator):
         check_is_fitted(self)
         X = validate_data(self, X, reset=False, dtype="numeric")
         k = self._n_members(n_members)
+        scorer = self.linear_scorer(k)
+        if scorer is not None:
+            return scorer.predict_proba(X)
         total = np.zeros((X.shape[0], self.n_classes_))
         for member in self.estimators_[:k]:
             total += self._member_proba(member, X)

@@ -112,6 +112,18 @@ def shared_encoder(model: LSTMAutoencoder, scaler: ZScoreScaler, mcbe: MCBEConfi
                                             else 0, training=ae.training)
 
 
+def load_shared_encoder(ae_dir: str | Path, mcbe: MCBEConfig,
+                        ae: AETrainConfig) -> SequenceEncoder | None:
+    """The ``train_ae`` encoder from ``<ae_dir>/autoencoder.safetensors`` for the ``shared``
+    placement; ``None`` for ``per_learner`` (members carry their own encoders)."""
+    if mcbe.encoder_placement != "shared":
+        return None
+    from laneintent.artifacts_models import AUTOENCODER_FILE, load_autoencoder
+
+    model, scaler, _ = load_autoencoder(Path(ae_dir) / AUTOENCODER_FILE)
+    return shared_encoder(model, scaler, mcbe, ae)
+
+
 def classifier_input(windows: WindowSet, mcbe: MCBEConfig,
                      encoder: SequenceEncoder | None) -> np.ndarray:
     """What the ensemble's members see.

@@ -17,14 +17,15 @@ import numpy as np
 import pyarrow as pa
 
 from laneintent.artifacts import write_json
-from laneintent.artifacts_models import AUTOENCODER_FILE, load_autoencoder, load_ensemble
+from laneintent.artifacts_models import load_ensemble
 from laneintent.config import AETrainConfig, MCBEConfig, PreprocessConfig, parse_section
 from laneintent.encoder import SequenceEncoder
 from laneintent.ensemble import MultiClassBalancingEnsemble
 from laneintent.errors import DataError
 from laneintent.labels import CLASS_NAMES
-from laneintent.modelling import WindowSet, classifier_input, shared_encoder
+from laneintent.modelling import WindowSet, classifier_input, load_shared_encoder
 from laneintent.sites import SiteGeometry
+from laneintent.training import resolve_device
 from laneintent.windows import TrajectoryIndex, build_windows, read_windows
 
 MANIFEST = "model.json"
@@ -54,6 +55,11 @@ class Predictor:
         self.mcbe = mcbe
         self.preprocess = preprocess
         self.n_members = n_members
+        # The fast path (same probabilities): stacked linear members, encoder without
+        # scikit-learn's per-call validation, device resolved once.
+        self._scorer = ensemble.linear_scorer()
+        self._device = (resolve_device(encoder.training_config_.device)
+                        if encoder is not None else None)
 
     @classmethod
     def load(cls, models_dir: str | Path, n_members: int | None = None) -> Predictor:
@@ -70,18 +76,21 @@ class Predictor:
         mcbe = parse_section(MCBEConfig, manifest["mcbe"], "mcbe")
         train_ae = parse_section(AETrainConfig, manifest["train_ae"], "train_ae")
         preprocess = parse_section(PreprocessConfig, manifest["preprocess"], "preprocess")
-        encoder = None
-        if mcbe.encoder_placement == "shared":
-            model, scaler, _ = load_autoencoder(models_dir / "ae" / AUTOENCODER_FILE)
-            encoder = shared_encoder(model, scaler, mcbe, train_ae)
+        encoder = load_shared_encoder(models_dir / "ae", mcbe, train_ae)
         ensemble = load_ensemble(models_dir / "mcbe")
         return cls(ensemble, encoder, mcbe, preprocess, n_members)
 
     def predict_windows(self, sequences: np.ndarray, static: np.ndarray) -> np.ndarray:
         """``(N, 3)`` probabilities (LCL, LK, LCR) for windows ``(N, T, 36)``, static ``(N, 7)``."""
+        sequences = np.asarray(sequences, dtype=np.float32)
+        static = np.asarray(static, dtype=np.float32)
+        if (self._scorer is not None and self.encoder is not None
+                and self.mcbe.encoder_placement == "shared"):
+            rows = self.encoder.encode(sequences, static if self.mcbe.static_features else None,
+                                       device=self._device)
+            return self._scorer.predict_proba(rows, self.n_members)
         n = len(sequences)
-        windows = WindowSet(np.asarray(sequences, dtype=np.float32),
-                            np.asarray(static, dtype=np.float32), np.zeros(n, dtype=np.int64),
+        windows = WindowSet(sequences, static, np.zeros(n, dtype=np.int64),
                             np.zeros(n), np.zeros(n, dtype=str), np.zeros(n, dtype=str))
         rows = classifier_input(windows, self.mcbe, self.encoder)
         return self.ensemble.predict_proba(rows, n_members=self.n_members)

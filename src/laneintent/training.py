@@ -471,30 +471,45 @@ def encode_sequences(
     sequences: np.ndarray,
     *,
     batch_size: int = 4096,
-    device: str = "auto",
+    device: str | torch.device = "auto",
 ) -> np.ndarray:
     """Encodings ``(N, E)`` float32 of windows ``(N, T, F)`` in original units.
 
     ``encoder`` maps z-scored ``(B, T, F)`` to ``(B, E)`` (an :class:`LSTMEncoder`, or an
-    autoencoder's ``encoder``). Windows are scaled and encoded batch by batch, without
-    gradients, on ``device`` (``auto`` = CUDA when available); the module is returned to the
-    CPU afterwards.
+    autoencoder's ``encoder``). Windows are scaled and encoded batch by batch, in inference
+    mode (no autograd bookkeeping), on ``device`` (``auto`` = CUDA when available; a resolved
+    ``torch.device`` skips the lookup); the module is returned to the CPU afterwards. A module
+    already on the CPU encoding on the CPU is not moved at all, which keeps one-window calls
+    (the predictor's) at a fraction of a millisecond.
     """
-    target = resolve_device(device)
+    target = device if isinstance(device, torch.device) else resolve_device(device)
     sequences = np.asarray(sequences)
-    encoder.eval().to(target)
+    encoder.eval()
+    moved = target.type != "cpu" or _parameter_device(encoder).type != "cpu"
+    if moved:
+        encoder.to(target)
     chunks = []
     try:
-        with torch.no_grad():
+        with torch.inference_mode():
             for start in range(0, sequences.shape[0], batch_size):
                 batch = scaler.transform(sequences[start:start + batch_size])
                 chunks.append(encoder(torch.from_numpy(batch).to(target)).cpu().numpy())
     finally:
-        encoder.to("cpu")
+        if moved:
+            encoder.to("cpu")
     if not chunks:
         out_features = _output_size(encoder)
         return np.zeros((0, out_features), dtype=np.float32)
+    if len(chunks) == 1:
+        return chunks[0].astype(np.float32, copy=False)
     return np.concatenate(chunks).astype(np.float32, copy=False)
+
+
+def _parameter_device(module: nn.Module) -> torch.device:
+    """Device of the first parameter (CPU for a module without parameters)."""
+    for parameter in module.parameters():
+        return parameter.device
+    return torch.device("cpu")
 
 
 def _output_size(encoder: nn.Module) -> int:
