@@ -21,6 +21,11 @@ Usage::
 
     python benchmarks/preprocess.py                       # ~1 M windows, params.yaml
     python benchmarks/preprocess.py --windows 200000 --raw /tmp/raw
+    python benchmarks/preprocess.py --feature-layout columns --out /tmp/columns.json
+
+The stage runs ``--repeats`` times on the same scaled input; the reported figures are those of
+the run with the median wall time, and ``wall_s_runs`` lists every run (timings on a shared
+machine are noisy).
 """
 
 from __future__ import annotations
@@ -160,6 +165,40 @@ def geometry_of(raw: Path, site: str) -> SiteGeometry:
     return SiteGeometry.from_json(path) if path.exists() else sim_geometry(site)
 
 
+def _run_stage(scaled: Path, scratch: Path, bench_params: Path, rows: int) -> dict:
+    """One run of the stage as a subprocess: speed, CPU time, memory."""
+    metrics = scratch / "preprocess.json"
+    windows_dir = scratch / "windows"
+    shutil.rmtree(windows_dir, ignore_errors=True)
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    load_before = os.getloadavg()[0]
+    started = time.perf_counter()
+    subprocess.run(
+        [sys.executable, "-m", "stages.preprocess", "--raw", str(scaled),
+         "--out", str(windows_dir), "--metrics", str(metrics), "--params", str(bench_params)],
+        cwd=ROOT, check=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    wall = time.perf_counter() - started
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    report = json.loads(metrics.read_text())
+    n_windows = sum(site["windows_total"] for site in report["sites"].values())
+    size = sum(p.stat().st_size for p in windows_dir.glob("*.parquet"))
+    return {
+        "windows": n_windows,
+        "rows": rows,
+        "wall_s": round(wall, 2),
+        "windows_per_s": round(n_windows / wall),
+        "rows_per_s": round(rows / wall),
+        # ru_maxrss of children is the largest child so far: every run's stage process.
+        "peak_rss_mb": round(after.ru_maxrss / 1024, 1),
+        "cpu_s": round(cpu, 2),
+        "windows_per_cpu_s": round(n_windows / cpu),
+        "cores_used": round(cpu / wall, 2),
+        "load_average_1min": [round(load_before, 2), round(os.getloadavg()[0], 2)],
+        "output_mb": round(size / 1e6, 1),
+    }
+
+
 @app.command()
 def main(
     raw: Path = typer.Option(ROOT / "data/raw", help="Trajectories to scale up (if present)."),
@@ -167,11 +206,17 @@ def main(
     params: Path = typer.Option(ROOT / "params.yaml", help="params.yaml to take settings from."),
     out: Path = typer.Option(ROOT / "metrics/bench_preprocess.json", help="JSON to write."),
     workdir: Path | None = typer.Option(None, help="Scratch directory (default: a temp dir)."),
+    repeats: int = typer.Option(3, min=1, help="Stage runs; the median one is reported."),
+    feature_layout: str | None = typer.Option(
+        None, help="Override preprocess.feature_layout (binary | columns)."),
 ) -> None:
     """Scale the input to about ``windows`` windows, run the stage, record speed and memory."""
     all_params = yaml.safe_load(params.read_text())
     base = parse_section(BaseConfig, all_params.get("base"), "base")
-    config = parse_section(PreprocessConfig, all_params.get("preprocess"), "preprocess")
+    preprocess_params = dict(all_params.get("preprocess") or {})
+    if feature_layout is not None:
+        preprocess_params["feature_layout"] = feature_layout
+    config = parse_section(PreprocessConfig, preprocess_params, "preprocess")
     scratch = Path(tempfile.mkdtemp(prefix="bench_preprocess_")) if workdir is None else workdir
     scratch.mkdir(parents=True, exist_ok=True)
     try:
@@ -197,42 +242,21 @@ def main(
                 pq.write_table(big, scaled / site / f"{rec}.parquet", compression="zstd")
         bench_params = scratch / "params.yaml"
         bench_params.write_text(yaml.safe_dump(
-            {"base": all_params.get("base", {}), "preprocess": all_params.get("preprocess", {})}))
+            {"base": all_params.get("base", {}), "preprocess": preprocess_params}))
         typer.echo(f"input: {source}, {copies} copies, {rows} rows; running the stage", err=True)
 
-        metrics = scratch / "preprocess.json"
-        before = resource.getrusage(resource.RUSAGE_CHILDREN)
-        load_before = os.getloadavg()[0]
-        started = time.perf_counter()
-        subprocess.run(
-            [sys.executable, "-m", "stages.preprocess", "--raw", str(scaled),
-             "--out", str(scratch / "windows"), "--metrics", str(metrics),
-             "--params", str(bench_params)],
-            cwd=ROOT, check=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
-        wall = time.perf_counter() - started
-        after = resource.getrusage(resource.RUSAGE_CHILDREN)
-        cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-        report = json.loads(metrics.read_text())
-        n_windows = sum(site["windows_total"] for site in report["sites"].values())
-        size = sum(p.stat().st_size for p in (scratch / "windows").glob("*.parquet"))
-        result = {
-            "windows": n_windows,
-            "rows": rows,
-            "wall_s": round(wall, 2),
-            "windows_per_s": round(n_windows / wall),
-            "rows_per_s": round(rows / wall),
-            "peak_rss_mb": round(after.ru_maxrss / 1024, 1),
-            "cpu_s": round(cpu, 2),
-            "windows_per_cpu_s": round(n_windows / cpu),
-            "cores_used": round(cpu / wall, 2),
-            "load_average_1min": [round(load_before, 2), round(os.getloadavg()[0], 2)],
-            "output_mb": round(size / 1e6, 1),
+        runs = [_run_stage(scaled, scratch, bench_params, rows) for _ in range(repeats)]
+        result = sorted(runs, key=lambda run: run["wall_s"])[len(runs) // 2]
+        result.update({
+            "wall_s_runs": [run["wall_s"] for run in runs],
+            "repeats": repeats,
             "input": source,
             "copies": copies,
             "workers": config.workers,
             "compression": config.compression,
+            "feature_layout": config.feature_layout,
             "cpus": os.cpu_count(),
-        }
+        })
         write_json(result, out)
         typer.echo(json.dumps(result, indent=2))
     finally:

@@ -42,13 +42,17 @@ def recordings_for(site: str, config: DownloadConfig, seed: int,
 
 
 def site_totals(per_recording: dict[str, dict[str, float]]) -> dict[str, float]:
-    """Sums over a site's recordings, and lane changes per vehicle over all of them."""
+    """Sums over a site's recordings; lane changes per vehicle and the row-weighted mean speed
+    over all of them."""
     summed = ("rows", "vehicles", "lane_changes_left", "lane_changes_right",
               "duplicate_rows_dropped")
     total = {key: sum(r.get(key, 0) for r in per_recording.values()) for key in summed}
     changes = total["lane_changes_left"] + total["lane_changes_right"]
     total["lane_changes_per_vehicle"] = round(changes / total["vehicles"], 4) if total[
         "vehicles"] else 0.0
+    rows = total["rows"]
+    total["speed_mean_m_s"] = round(sum(r.get("speed_mean_m_s", 0.0) * r.get("rows", 0)
+                                        for r in per_recording.values()) / rows, 3) if rows else 0.0
     return total
 
 

@@ -68,6 +68,9 @@ def test_local_source_writes_parquet_and_metrics(tmp_path: Path) -> None:
     assert figures["lane_changes_left"] == 1
     assert figures["lane_changes_right"] == 0
     assert figures["duplicate_rows_dropped"] == 1
+    # 50 ft/s everywhere: free flow, no queued rows.
+    assert report["sites"]["us101"]["total"]["speed_mean_m_s"] == pytest.approx(15.24)
+    assert figures["slow_share"] == 0.0
 
 
 def test_ngsim_source_against_a_loopback_portal(tmp_path: Path) -> None:
