@@ -10,6 +10,7 @@ download:
     duration_s: 200.0     # recorded seconds per recording (NGSIM: 900)
     warmup_s: 60.0        # simulated before recording starts, so the road is filled
     demand_veh_per_h: [5000.0, 6500.0, 8000.0]   # mainline inflow: mild, moderate, heavy
+    bottleneck_speed_m_s: [14.0, 5.5, 4.0]       # speed held just downstream: queues spill back into the section
     us101_ramp_share: 0.04    # on-ramp inflow / mainline inflow
     us101_exit_share: 0.04    # share of traffic leaving by the US-101 off-ramp
     i80_ramp_share: 0.08

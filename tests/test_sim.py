@@ -25,7 +25,14 @@ from laneintent.sources.sim import (
     simulate_site,
     tracking_noise,
 )
-from laneintent.sources.sumo_network import RoadLayout, build_network, lane_centres
+from laneintent.sources.sumo_network import (
+    SPEED_LIMIT_M_S,
+    RoadLayout,
+    build_network,
+    lane_centres,
+    write_bottleneck,
+)
+from laneintent.stats import trajectory_figures
 
 SCENE = SimConfig(duration_s=40.0, warmup_s=25.0)
 """A short scene: defaults except the durations."""
@@ -178,6 +185,37 @@ def test_recording_seeds_differ_per_site_and_recording() -> None:
 def test_config_rejects_a_demand_list_of_the_wrong_length() -> None:
     with pytest.raises(ConfigError, match="demand_veh_per_h"):
         parse_section(SimConfig, {"demand_veh_per_h": [5000.0, 6000.0]}, "download.sim")
+    with pytest.raises(ConfigError, match="bottleneck_speed_m_s"):
+        parse_section(SimConfig, {"bottleneck_speed_m_s": [10.0]}, "download.sim")
+
+
+def test_bottleneck_sign_holds_every_exit_lane_at_the_speed(tmp_path: Path) -> None:
+    import xml.etree.ElementTree as ET
+
+    path = tmp_path / "b.add.xml"
+    assert write_bottleneck(path, "us101", 4.0)
+    sign = ET.parse(path).getroot().find("variableSpeedSign")
+    assert sign is not None
+    assert sign.get("lanes") == "exit_0 exit_1 exit_2 exit_3 exit_4"
+    steps = sign.findall("step")
+    assert [(s.get("time"), float(s.get("speed", "nan"))) for s in steps] == [("0", 4.0)]
+    # At or above the posted limit there is no bottleneck: no file.
+    assert not write_bottleneck(tmp_path / "none.add.xml", "i80", SPEED_LIMIT_M_S)
+    assert not (tmp_path / "none.add.xml").exists()
+
+
+@pytest.mark.slow
+def test_bottleneck_queues_only_its_recording(tmp_path: Path) -> None:
+    free = replace(SCENE, duration_s=30.0, warmup_s=50.0, bottleneck_speed_m_s=(30.0,) * 3)
+    queued = replace(free, bottleneck_speed_m_s=(30.0, 30.0, 2.0))
+    a = list(simulate_site("i80", free, seed=3, workdir=tmp_path / "free"))
+    b = list(simulate_site("i80", queued, seed=3, workdir=tmp_path / "queued"))
+    assert a[0].table.equals(b[0].table) and a[1].table.equals(b[1].table)
+    geometry = sim_geometry("i80")
+    speed_free = trajectory_figures(a[2].table, geometry)["speed_mean_m_s"]
+    speed_queued = trajectory_figures(b[2].table, geometry)["speed_mean_m_s"]
+    assert speed_free > 20.0
+    assert speed_queued < speed_free - 3.0
 
 
 # ---------------------------------------------------------------------------------------------

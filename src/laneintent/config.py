@@ -148,8 +148,13 @@ class SimConfig:
     """SUMO simulation of both sites (``download.source = sim``; :mod:`laneintent.sources.sim`).
 
     Three recordings per site with rising demand (mild, moderate, heavy), as NGSIM's three
-    15-minute periods: ``demand_veh_per_h`` is the mainline inflow of each. Defaults are
-    calibrated to NGSIM (REFERENCE.md): about 0.15-0.25 lane changes per vehicle, left changes
+    15-minute periods: ``demand_veh_per_h`` is the mainline inflow of each, and
+    ``bottleneck_speed_m_s`` the speed held on the road just downstream of the section (a
+    variable speed sign 50 m after it; a value at or above the 29 m/s limit means none), so that
+    queues spill back into the section as in NGSIM's congested periods. Defaults (seed 0): mean
+    speeds of about 26 / 20-22 / 9-11 m/s, over half of the heavy recordings' rows below
+    5 m/s. Defaults are calibrated to NGSIM (REFERENCE.md): about 0.13-0.2 lane changes per
+    vehicle, left changes
     dominating on I-80 (ramp traffic moving left), relatively more right changes on US-101
     (traffic heading for the off-ramp), lane keepers' median lateral std near 0.3 m.
 
@@ -180,6 +185,9 @@ class SimConfig:
     demand_veh_per_h: tuple[float, ...] = field(
         default=(5000.0, 6500.0, 8000.0), metadata=_range(gt=0, max=20000)
     )
+    bottleneck_speed_m_s: tuple[float, ...] = field(
+        default=(14.0, 5.5, 4.0), metadata=_range(gt=0, max=50)
+    )
     us101_ramp_share: float = field(default=0.04, metadata=_range(min=0, max=1))
     us101_exit_share: float = field(default=0.04, metadata=_range(min=0, max=1))
     i80_ramp_share: float = field(default=0.08, metadata=_range(min=0, max=1))
@@ -208,11 +216,13 @@ class SimConfig:
     noise_longitudinal_m: float = field(default=0.3, metadata=_range(min=0, max=5))
 
     def __post_init__(self) -> None:
-        if len(self.demand_veh_per_h) != 3:
-            raise ConfigError(
-                f"params: download.sim.demand_veh_per_h = {list(self.demand_veh_per_h)}: "
-                "expected 3 values (mild, moderate, heavy recording)"
-            )
+        for key in ("demand_veh_per_h", "bottleneck_speed_m_s"):
+            values = getattr(self, key)
+            if len(values) != 3:
+                raise ConfigError(
+                    f"params: download.sim.{key} = {list(values)}: "
+                    "expected 3 values (mild, moderate, heavy recording)"
+                )
         if self.truck_share + self.motorcycle_share > 1.0:
             raise ConfigError(
                 "params: download.sim.truck_share + motorcycle_share = "

@@ -1,8 +1,10 @@
 """Simulated NGSIM-like recordings: SUMO with the sublane model, converted to NGSIM rows.
 
 Per site, one road network (:mod:`laneintent.sources.sumo_network`) and three recordings with
-rising demand (mild, moderate, heavy; ``SimConfig.demand_veh_per_h``), as NGSIM's three
-15-minute periods. Each recording is a SUMO run at 0.1 s steps with the SL2015 sublane
+rising demand and congestion (mild, moderate, heavy; ``SimConfig.demand_veh_per_h``, and
+``SimConfig.bottleneck_speed_m_s`` held by a variable speed sign on the ``exit`` edge just
+downstream of the section, whose queue spills back into it), as NGSIM's three 15-minute
+periods. Each recording is a SUMO run at 0.1 s steps with the SL2015 sublane
 lane-change model (``--lateral-resolution``): lane changes are gradual, with the lateral speed
 ramped by a bounded lateral acceleration (an S-shaped lateral profile over seconds), and
 ``lcSigma`` makes lane-keeping vehicles wander within their lane.
@@ -58,6 +60,7 @@ from laneintent.sources.sumo_network import (
     lane_centres,
     mainline_lanes,
     vtype_id,
+    write_bottleneck,
     write_demand,
 )
 
@@ -212,8 +215,8 @@ def simulate_ngsim_rows(site: str, config: SimConfig, *, seed: int,
     sumo = find_sumo_binary("sumo")
     end_s = config.warmup_s + config.duration_s
     runs = []
-    for index, (recording, veh_per_h) in enumerate(
-        zip(RECORDINGS[site], config.demand_veh_per_h, strict=True)
+    for index, (recording, veh_per_h, bottleneck_speed) in enumerate(
+        zip(RECORDINGS[site], config.demand_veh_per_h, config.bottleneck_speed_m_s, strict=True)
     ):
         sumo_seed, _ = recording_seeds(seed, site, index)
         demand = Demand(
@@ -244,6 +247,9 @@ def simulate_ngsim_rows(site: str, config: SimConfig, *, seed: int,
             "--collision.action", "warn", "--no-step-log", "true",
             "--default.action-step-length", f"{config.action_step_s}",
         ]
+        bottleneck = workdir / f"{recording}.add.xml"
+        if write_bottleneck(bottleneck, site, bottleneck_speed):
+            cmd += ["--additional-files", str(bottleneck)]
         runs.append(_Run(recording, index, fcd, workdir / f"{recording}.log", cmd))
     slots = max(1, min(len(runs), config.parallel_runs, os.cpu_count() or 1))
     pending = list(runs)

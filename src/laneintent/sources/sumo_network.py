@@ -21,6 +21,9 @@ Layouts (``L`` = recorded length, all junctions with merging geometry lie outsid
     into lane 6 over the merge span, and ends at its end (no successor lane), so every ramp
     vehicle must merge.
 
+Both roads end with an ``exit`` edge from :attr:`RoadLayout.bottleneck_m` after the section to
+the sink: the recordings' bottleneck (:func:`write_bottleneck`).
+
 Lane-change permissions (``changeLeft``/``changeRight``) only admit the vehicle class
 ``authority``, which no simulated vehicle has, so they act as solid lines.
 """
@@ -50,13 +53,15 @@ class RoadLayout:
 
     ``upstream_m``: mainline start before the section; ``join_m``: where the on-ramp joins
     (before the section); ``downstream_m``: road end after the section; ``diverge_m``: where
-    the off-ramp leaves (after the section).
+    the off-ramp leaves (after the section); ``bottleneck_m``: where the ``exit`` edge starts
+    (after the section), whose speed a recording may lower (:func:`write_bottleneck`).
     """
 
     upstream_m: float = 300.0
     join_m: float = 60.0
     downstream_m: float = 120.0
     diverge_m: float = 40.0
+    bottleneck_m: float = 50.0
 
 
 @dataclass(frozen=True)
@@ -113,6 +118,24 @@ def mainline_lanes(site: str) -> int:
     return {"us101": 5, "i80": 6}[site]
 
 
+EXIT_EDGE = "exit"
+"""The last mainline edge, downstream of the recorded section: the recordings' bottleneck."""
+
+
+def write_bottleneck(path: Path, site: str, speed_m_s: float) -> bool:
+    """Write an additional file that holds the ``exit`` edge at ``speed_m_s`` (a variable
+    speed sign, as queued traffic downstream of the section); ``False`` (nothing written)
+    when the speed is not below the posted limit."""
+    if speed_m_s >= SPEED_LIMIT_M_S:
+        return False
+    root = ET.Element("additional")
+    lanes = " ".join(f"{EXIT_EDGE}_{k}" for k in range(mainline_lanes(site)))
+    sign = ET.SubElement(root, "variableSpeedSign", id="bottleneck", lanes=lanes)
+    ET.SubElement(sign, "step", time="0", speed=f"{speed_m_s}")
+    _write(root, path)
+    return True
+
+
 RAMP_TAPER_M = 50.0
 """Length over which a US-101 ramp shifts sideways between its own strip and the auxiliary
 lane's strip (the ramp meets the auxiliary lane at an angle, as at the real site)."""
@@ -162,6 +185,7 @@ def build_network(site: str, geometry: SiteGeometry, layout: RoadLayout, workdir
         diverge_x = aux_end - RAMP_TAPER_M / 2
         _node(nodes, "aux_start", merge_x, top)
         _node(nodes, "aux_end", diverge_x, top)
+        _node(nodes, "bottleneck", length + layout.bottleneck_m, top)
         _node(nodes, "sink", length + layout.downstream_m, top)
         _node(nodes, "off_sink", off_to, outside_y)
         _edge(edges, "up", "src", "aux_start", n_main, width)
@@ -171,7 +195,8 @@ def build_network(site: str, geometry: SiteGeometry, layout: RoadLayout, workdir
             (ramp_from, outside_y), (-layout.join_m, ramp_y),
             *_taper(aux_start - RAMP_TAPER_M / 2, merge_x, ramp_y, aux_y)])
         _edge(edges, "aux", "aux_start", "aux_end", n_main + 1, width)
-        _edge(edges, "down", "aux_end", "sink", n_main, width)
+        _edge(edges, "down", "aux_end", "bottleneck", n_main, width)
+        _edge(edges, EXIT_EDGE, "bottleneck", "sink", n_main, width)
         _edge(edges, "off", "aux_end", "off_sink", 1, width, centre_line=[
             *_taper(diverge_x, aux_end + RAMP_TAPER_M / 2, aux_y, ramp_y),
             (length + layout.diverge_m, ramp_y), (off_to, outside_y)])
@@ -179,10 +204,11 @@ def build_network(site: str, geometry: SiteGeometry, layout: RoadLayout, workdir
         _connect(cons, "ramp", "aux", [(0, 0)])
         _connect(cons, "aux", "down", [(k + 1, k) for k in range(n_main)])
         _connect(cons, "aux", "off", [(0, 0)])
+        _connect(cons, "down", EXIT_EDGE, [(k, k) for k in range(n_main)])
         routes = Routes({
-            ("main", "main"): ("up", "aux", "down"),
+            ("main", "main"): ("up", "aux", "down", EXIT_EDGE),
             ("main", "off"): ("up", "aux", "off"),
-            ("ramp", "main"): ("ramp", "aux", "down"),
+            ("ramp", "main"): ("ramp", "aux", "down", EXIT_EDGE),
             ("ramp", "off"): ("ramp", "aux", "off"),
         })
     elif site == "i80":
@@ -192,6 +218,7 @@ def build_network(site: str, geometry: SiteGeometry, layout: RoadLayout, workdir
         _node(nodes, "join", -layout.join_m, top)
         _node(nodes, "merge_start", merge_start, top)
         _node(nodes, "merge_end", merge_end, top)
+        _node(nodes, "bottleneck", length + layout.bottleneck_m, top)
         _node(nodes, "sink", length + layout.downstream_m, top)
         _edge(edges, "up", "src", "join", n_main, width)
         _edge(edges, "ramp", "ramp_src", "join", 1, width, centre_line=[
@@ -201,14 +228,16 @@ def build_network(site: str, geometry: SiteGeometry, layout: RoadLayout, workdir
         _edge(edges, "onramp", "join", "merge_start", n_main + 1, width,
               {0: (True, False), 1: (False, True)})
         _edge(edges, "merge", "merge_start", "merge_end", n_main + 1, width)
-        _edge(edges, "down", "merge_end", "sink", n_main, width)
+        _edge(edges, "down", "merge_end", "bottleneck", n_main, width)
+        _edge(edges, EXIT_EDGE, "bottleneck", "sink", n_main, width)
         _connect(cons, "up", "onramp", [(k, k + 1) for k in range(n_main)])
         _connect(cons, "ramp", "onramp", [(0, 0)])
         _connect(cons, "onramp", "merge", [(k, k) for k in range(n_main + 1)])
         _connect(cons, "merge", "down", [(k + 1, k) for k in range(n_main)])
+        _connect(cons, "down", EXIT_EDGE, [(k, k) for k in range(n_main)])
         routes = Routes({
-            ("main", "main"): ("up", "onramp", "merge", "down"),
-            ("ramp", "main"): ("ramp", "onramp", "merge", "down"),
+            ("main", "main"): ("up", "onramp", "merge", "down", EXIT_EDGE),
+            ("ramp", "main"): ("ramp", "onramp", "merge", "down", EXIT_EDGE),
         })
     else:
         raise ValueError(f"unknown site {site!r}")
