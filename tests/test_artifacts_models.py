@@ -66,6 +66,24 @@ def test_autoencoder_checkpoint_round_trip(tmp_path: Path) -> None:
     assert not list(tmp_path.glob("ae/*.tmp"))
 
 
+def test_autoencoder_checkpoint_bytes_are_reproducible(tmp_path: Path) -> None:
+    """The same weights give the same file (and DVC hash), whatever order safetensors' hash map
+    puts the metadata in."""
+    sequences, _ = _windows(n=40)
+    architecture = AutoencoderConfig(n_features=4, seq_len=6, embedding=3)
+    model, scaler, history = fit_autoencoder(
+        sequences, architecture, TrainingConfig(epochs=1, device="cpu"), seed=0, progress=False)
+    files = [tmp_path / f"{k}.safetensors" for k in range(6)]
+    for k, path in enumerate(files):
+        history.seconds = 10.0 + k  # another run's wall time
+        save_autoencoder(path, model, scaler, history)
+    assert len({path.read_bytes() for path in files}) == 1
+    header_size = int.from_bytes(files[0].read_bytes()[:8], "little")
+    assert header_size % 8 == 0
+    _, _, loaded_history = load_autoencoder(files[0])
+    assert loaded_history is not None and loaded_history.train_loss == history.train_loss
+
+
 def test_autoencoder_checkpoint_errors(tmp_path: Path) -> None:
     with pytest.raises(DataError, match="checkpoint not found"):
         load_autoencoder(tmp_path / "missing.safetensors")

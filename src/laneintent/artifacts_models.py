@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import struct
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -87,9 +88,27 @@ def save_autoencoder(
         "torch_version": torch.__version__,
     }
     if history is not None:
-        metadata["history"] = json.dumps(history.to_dict())
+        # The wall time would make every run's file (and DVC hash) different.
+        record = {key: value for key, value in history.to_dict().items() if key != "seconds"}
+        metadata["history"] = json.dumps(record, sort_keys=True)
     with atomic_path(path) as tmp:
-        safetensors.torch.save_file(tensors, str(tmp), metadata=metadata)
+        Path(tmp).write_bytes(_canonical_safetensors(tensors, metadata))
+
+
+def _canonical_safetensors(tensors: dict[str, torch.Tensor], metadata: dict[str, str]) -> bytes:
+    """safetensors bytes with the JSON header's keys sorted.
+
+    safetensors writes the metadata in hash-map order, which changes from process to process,
+    so the same weights would get a different file (and DVC hash) on every run. The data block
+    and its offsets are untouched; the header is re-serialised compactly and padded with spaces
+    to 8 bytes, as the format prescribes.
+    """
+    blob = safetensors.torch.save(tensors, metadata=metadata)
+    (header_size,) = struct.unpack("<Q", blob[:8])
+    header = json.loads(blob[8:8 + header_size])
+    text = json.dumps(header, sort_keys=True, separators=(",", ":")).encode()
+    text += b" " * (-len(text) % 8)
+    return struct.pack("<Q", len(text)) + text + blob[8 + header_size:]
 
 
 def load_autoencoder(

@@ -156,7 +156,7 @@ class TrainingHistory:
             val_loss=[float(v) for v in mapping["val_loss"]],  # type: ignore[union-attr]
             best_epoch=int(mapping["best_epoch"]),  # type: ignore[call-overload]
             stopped_early=bool(mapping["stopped_early"]),
-            seconds=float(mapping["seconds"]),  # type: ignore[arg-type]
+            seconds=float(mapping.get("seconds", 0.0)),  # type: ignore[arg-type]
             device=str(mapping["device"]),
         )
 
