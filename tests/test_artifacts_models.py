@@ -131,6 +131,22 @@ def test_ensemble_round_trip_gives_identical_probabilities(tmp_path: Path) -> No
     assert manifest["types_outside_default_trust"] == []
 
 
+def test_ensemble_archive_bytes_are_reproducible(tmp_path: Path) -> None:
+    """The same ensemble gives the same archive (and DVC hash) even as other Python objects:
+    skops' id()-based names and zip timestamps do not leak into the file."""
+    sequences, y = _windows(60)
+    X = flatten_windows(sequences)
+    ensemble = MultiClassBalancingEnsemble(make_svm("linear_primal", calibration_cv=3),
+                                           n_estimators=2, random_state=0).fit(X, y)
+    save_ensemble(tmp_path / "first", ensemble)
+    copy = load_ensemble(tmp_path / "first")
+    save_ensemble(tmp_path / "second", copy)
+    first = (tmp_path / "first" / "ensemble.skops").read_bytes()
+    assert first == (tmp_path / "second" / "ensemble.skops").read_bytes()
+    np.testing.assert_array_equal(load_ensemble(tmp_path / "second").predict_proba(X),
+                                  ensemble.predict_proba(X))
+
+
 def test_per_learner_ensemble_round_trip(tmp_path: Path) -> None:
     sequences, y = _windows(90)
     X = flatten_windows(sequences)

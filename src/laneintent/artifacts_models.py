@@ -17,8 +17,10 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import io
 import json
 import struct
+import zipfile
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -176,7 +178,7 @@ def save_ensemble(directory: str | Path, ensemble: MultiClassBalancingEnsemble) 
     directory = Path(directory)
     archive = directory / ENSEMBLE_FILE
     with atomic_path(archive) as tmp:
-        skops.io.dump(ensemble, tmp)
+        Path(tmp).write_bytes(_canonical_skops(skops.io.dumps(ensemble)))
     untrusted = sorted(skops.io.get_untrusted_types(file=archive))
     # Recorded, not refused: load_ensemble accepts these only when passed as `trusted=`.
     unknown = sorted(set(untrusted) - set(TRUSTED_TYPES))
@@ -198,6 +200,47 @@ def save_ensemble(directory: str | Path, ensemble: MultiClassBalancingEnsemble) 
                      "torch": torch.__version__},
     }
     write_json(manifest, directory / MANIFEST_FILE)
+
+
+def _canonical_skops(archive: bytes) -> bytes:
+    """A skops archive rewritten so that the same ensemble always gives the same bytes.
+
+    skops names nodes and array files after ``id()`` of the objects (memory addresses) and
+    stamps zip entries with the current time, so every run would write a different file (and
+    DVC hash). Here the ids become 1, 2, ... in schema order (a bijection, so shared references
+    stay shared), array files are renamed to match, and every entry gets a fixed timestamp.
+    """
+    with zipfile.ZipFile(io.BytesIO(archive)) as source:
+        schema = json.loads(source.read("schema.json"))
+        new_ids: dict[int, int] = {}
+        renamed: dict[str, str] = {}
+
+        def renumber(node: Any) -> None:
+            if isinstance(node, dict):
+                if "__id__" in node:
+                    node["__id__"] = new_ids.setdefault(node["__id__"], len(new_ids) + 1)
+                    if isinstance(node.get("file"), str):
+                        suffix = node["file"][node["file"].find("."):]
+                        renamed[node["file"]] = f"{node['__id__']}{suffix}"
+                        node["file"] = renamed[node["file"]]
+                for value in node.values():
+                    renumber(value)
+            elif isinstance(node, list):
+                for value in node:
+                    renumber(value)
+
+        renumber(schema)
+        out = io.BytesIO()
+        with zipfile.ZipFile(out, "w") as target:
+            for info in sorted(source.infolist(), key=lambda i: renamed.get(i.filename,
+                                                                            i.filename)):
+                name = renamed.get(info.filename, info.filename)
+                data = (json.dumps(schema, indent=2).encode() if name == "schema.json"
+                        else source.read(info.filename))
+                entry = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
+                entry.compress_type = info.compress_type
+                target.writestr(entry, data)
+    return out.getvalue()
 
 
 def load_ensemble(

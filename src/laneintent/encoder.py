@@ -210,10 +210,7 @@ class SequenceEncoder(TransformerMixin, BaseEstimator):
         """``(N, E + S)`` float32: encodings of the windows, then the static columns."""
         check_is_fitted(self, "encoder_")
         sequences, static = self._split(X, reset=False)
-        encodings = encode_sequences(
-            self.encoder_, self.scaler_, sequences, device=self.training_config_.device
-        )
-        return np.hstack([encodings, static]).astype(np.float32, copy=False)
+        return self._encode_checked(sequences, static, self.training_config_.device)
 
     def encode(self, sequences: np.ndarray, static: np.ndarray | None = None, *,
                device: torch.device | None = None) -> np.ndarray:
@@ -250,10 +247,13 @@ class SequenceEncoder(TransformerMixin, BaseEstimator):
                              f"{n_static}), got {static.shape}")
         if not (np.isfinite(sequences).all() and np.isfinite(static).all()):
             raise ValueError("Input X contains NaN or infinity.")
-        encodings = encode_sequences(
-            self.encoder_, self.scaler_, sequences,
-            device=self.training_config_.device if device is None else device,
-        )
+        return self._encode_checked(sequences, static,
+                                    self.training_config_.device if device is None else device)
+
+    def _encode_checked(self, sequences: np.ndarray, static: np.ndarray,
+                        device: str | torch.device) -> np.ndarray:
+        """Encodings of validated ``(N, T, F)`` windows, then the ``(N, S)`` static columns."""
+        encodings = encode_sequences(self.encoder_, self.scaler_, sequences, device=device)
         return np.hstack([encodings, static]).astype(np.float32, copy=False)
 
     def get_feature_names_out(self, input_features: Any = None) -> np.ndarray:
