@@ -11,6 +11,7 @@ stages:
       - src/laneintent/lanechanges.py
       - src/laneintent/artifacts.py
       - src/laneintent/sources
+      - src/laneintent/noise.py
       - src/laneintent/errors.py
     params:
       - base.seed
@@ -46,7 +47,7 @@ stages:
       - metrics/preprocess.json:
           cache: false
   baselines:
-    cmd: python -m stages.baselines --windows data/windows --baselines-out metrics/baselines.json --imbalance-out metrics/imbalance.json --params params.yaml
+    cmd: python -m stages.baselines --windows data/windows --baselines-out metrics/baselines.json --imbalance-out metrics/imbalance.json --timings-out metrics/baselines_timings.json --params params.yaml
     deps:
       - stages/baselines.py
       - stages/_common.py
@@ -58,6 +59,7 @@ stages:
       - src/laneintent/ensemble.py
       - src/laneintent/errors.py
       - src/laneintent/evaluation.py
+      - src/laneintent/events.py
       - src/laneintent/imbalance.py
       - src/laneintent/labels.py
       - src/laneintent/lanechanges.py
@@ -79,6 +81,9 @@ stages:
       - evaluate.critical_ttlc_s
       - evaluate.bootstrap_resamples
       - evaluate.bootstrap_level
+    outs:
+      - metrics/baselines_timings.json:
+          cache: false
     metrics:
       - metrics/baselines.json:
           cache: false
@@ -164,6 +169,7 @@ stages:
       - src/laneintent/artifacts_models.py
       - src/laneintent/svm.py
       - src/laneintent/evaluation.py
+      - src/laneintent/events.py
       - src/laneintent/metrics.py
       - src/laneintent/plots.py
       - src/laneintent/artifacts.py
@@ -219,6 +225,7 @@ stages:
       - src/laneintent/artifacts_models.py
       - src/laneintent/svm.py
       - src/laneintent/evaluation.py
+      - src/laneintent/events.py
       - src/laneintent/metrics.py
       - src/laneintent/artifacts.py
       - src/laneintent/config.py
@@ -245,8 +252,66 @@ stages:
     metrics:
       - metrics/generalize.json:
           cache: false
+  transfer:
+    cmd: python -m stages.transfer --windows data/windows --raw data/raw --ae models/ae --mcbe models/mcbe --evaluate metrics/evaluate.json --metrics metrics/transfer.json --fidelity metrics/fidelity.json --plots metrics/plots --params params.yaml
+    deps:
+      - stages/transfer.py
+      - stages/_common.py
+      - src/laneintent/artifacts.py
+      - src/laneintent/artifacts_models.py
+      - src/laneintent/config.py
+      - src/laneintent/encoder.py
+      - src/laneintent/ensemble.py
+      - src/laneintent/errors.py
+      - src/laneintent/evaluation.py
+      - src/laneintent/events.py
+      - src/laneintent/fidelity.py
+      - src/laneintent/labels.py
+      - src/laneintent/lanechanges.py
+      - src/laneintent/metrics.py
+      - src/laneintent/modelling.py
+      - src/laneintent/models/autoencoder.py
+      - src/laneintent/noise.py
+      - src/laneintent/plots.py
+      - src/laneintent/reference
+      - src/laneintent/schema.py
+      - src/laneintent/sites.py
+      - src/laneintent/sources/__init__.py
+      - src/laneintent/sources/ngsim_format.py
+      - src/laneintent/split.py
+      - src/laneintent/stats.py
+      - src/laneintent/svm.py
+      - src/laneintent/training.py
+      - src/laneintent/transfer.py
+      - src/laneintent/windows.py
+      - data/raw
+      - data/windows
+      - models/ae
+      - models/mcbe
+      - metrics/evaluate.json
+    params:
+      - base.seed
+      - base.sites
+      - preprocess
+      - train_ae
+      - mcbe
+      - evaluate
+      - transfer
+    outs:
+      - metrics/plots/transfer_lc_probability_vs_ttlc.png:
+          cache: false
+      - metrics/plots/fidelity.png:
+          cache: false
+    metrics:
+      - metrics/transfer.json:
+          cache: false
+      - metrics/fidelity.json:
+          cache: false
+    plots:
+      - metrics/plots/transfer_detection.csv:
+          cache: false
   report:
-    cmd: python -m stages.report --download metrics/download.json --preprocess metrics/preprocess.json --evaluate metrics/evaluate.json --generalize metrics/generalize.json --baselines metrics/baselines.json --imbalance metrics/imbalance.json --figure plots/metrics_vs_members.png --figure plots/lc_probability_vs_ttlc.png --figure plots/confusion.png --figure plots/reliability.png --out metrics/report.md
+    cmd: python -m stages.report --download metrics/download.json --preprocess metrics/preprocess.json --evaluate metrics/evaluate.json --generalize metrics/generalize.json --baselines metrics/baselines.json --imbalance metrics/imbalance.json --transfer metrics/transfer.json --fidelity metrics/fidelity.json --figure plots/metrics_vs_members.png --figure plots/lc_probability_vs_ttlc.png --figure plots/confusion.png --figure plots/reliability.png --figure plots/transfer_lc_probability_vs_ttlc.png --figure plots/fidelity.png --out metrics/report.md
     deps:
       - stages/report.py
       - stages/_common.py
@@ -261,6 +326,8 @@ stages:
       - metrics/generalize.json
       - metrics/baselines.json
       - metrics/imbalance.json
+      - metrics/transfer.json
+      - metrics/fidelity.json
     outs:
       - metrics/report.md:
           cache: false
@@ -278,6 +345,11 @@ plots:
       x: ttlc_s
       y:
         metrics/plots/detection.csv: [member_mean, ensemble_mean]
+  - LC probability vs TTLC, simulated vs real:
+      template: linear
+      x: ttlc_s
+      y:
+        metrics/plots/transfer_detection.csv: [simulated_mean, real_mean, real_noisy_mean]
   - Reliability:
       template: scatter
       x: confidence

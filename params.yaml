@@ -9,8 +9,10 @@ download:
   sim:                    # SUMO sublane model; defaults calibrated to NGSIM (REFERENCE.md)
     duration_s: 200.0     # recorded seconds per recording (NGSIM: 900)
     warmup_s: 60.0        # simulated before recording starts, so the road is filled
-    demand_veh_per_h: [5000.0, 6500.0, 8000.0]   # mainline inflow: mild, moderate, heavy
-    bottleneck_speed_m_s: [14.0, 5.5, 4.0]       # speed held just downstream: queues spill back into the section
+    # Congestion fitted to the real US-101 sample (metrics/fidelity.json speed: mean 14.7 m/s, 10-90 %
+    # 12-20 m/s): every recording queues behind the bottleneck, the heavy one below the real mean.
+    demand_veh_per_h: [6000.0, 7000.0, 8000.0]   # mainline inflow: mild, moderate, heavy
+    bottleneck_speed_m_s: [8.0, 6.0, 4.5]        # speed held just downstream: queues spill back into the section
     us101_ramp_share: 0.04    # on-ramp inflow / mainline inflow
     us101_exit_share: 0.04    # share of traffic leaving by the US-101 off-ramp
     i80_ramp_share: 0.08
@@ -21,22 +23,32 @@ download:
     lateral_resolution_m: 0.4 # sublane width (--lateral-resolution)
     lc_sigma: 0.65            # lateral wander of lane keepers (lcSigma)
     lc_speed_gain: 0.01       # SL2015 eagerness parameters (SUMO defaults give ~1 LC/vehicle)
-    lc_keep_right: 0.8
+    lc_keep_right: 0.5        # 0.8 gave 0.25 LC/vehicle with the slower changes below (target 0.15-0.2)
     lc_strategic: 4.0
     lc_cooperative: 1.0
     lc_sublane: 1.0
     lc_assertive: 2.0
     lc_impatience: 0.5
     lc_lane_discipline: 0.0
-    lc_accel_lat_m_s2: 1.0    # lateral acceleration bound: S-shaped changes
-    max_speed_lat_m_s: 1.0    # lateral speed bound: a change takes ~4 s
+    # Lateral dynamics fitted to real lane changes (../shared/real lc-kinematics: peak |v_lat| 0.8-1.0 m/s,
+    # ~0.15 m/s 2 s and ~0.6 m/s 1 s before the peak): a gentle lateral acceleration, so a change is
+    # nearly straight until 2-3 s before the crossing (1.0 m/s2 reached full lateral speed 1 s after the start).
+    lc_accel_lat_m_s2: 0.35   # lateral acceleration bound (lcAccelLat)
+    max_speed_lat_m_s: 0.9    # lateral speed bound (maxSpeedLat): the peak of real changes
     action_step_s: 0.1        # drivers' decision interval
     upstream_m: 300.0         # road before the recorded section
     downstream_m: 120.0       # road after it
     parallel_runs: 3          # SUMO processes at once (capped at the CPU count)
+    # Video-tracking error as a smooth Gaussian process (no white jitter: differentiated, 0.1 m of
+    # jitter alone gives ~1.4 m/s of lateral "velocity"). Fitted to the real US-101 sample's lane
+    # keepers (|v_y| median 0.094, 90th percentile 0.42 m/s; metrics/fidelity.json).
     tracking_noise: true
-    noise_lateral_m: 0.2      # position noise std, applied before lane ids are read off
-    noise_longitudinal_m: 0.3
+    noise_lateral_m: 0.22     # std of the smooth lateral position error (m)
+    noise_longitudinal_m: 0.3 # std of the smooth longitudinal position error (m)
+    noise_correlation_s: 1.5  # its correlation time: |v_y| noise std = noise_lateral_m / this
+    noise_jitter_m: 0.0       # white frame-to-frame jitter on top (raw NGSIM-like: ~0.1)
+    noise_amplitude_spread: 0.8  # log-normal spread of the per-vehicle noise amplitude (heavy tails)
+    noise_moves_lanes: false  # lane ids from the true position (true: off the noisy one, +~17 % fake changes)
   portal:
     base_url: https://data.transportation.gov
     dataset: 8ect-6jqj
@@ -109,6 +121,7 @@ evaluate:
   calibration_bins: 10
   bootstrap_resamples: 1000
   bootstrap_level: 0.95
+  event_thresholds_s: [1.0, 2.0, 3.0]   # lane-change events: share flagged with the correct side at TTLC >= ...
 
 baselines:
   # The paper's undersampling protocol (§IV-A, Table "Baseline performance") and the imbalance
@@ -187,3 +200,12 @@ baselines:
 generalize:
   n_estimators: 5             # ensemble size of AE-SVM5 / AE-SVM5* (paper: 5)
   target_split: all           # all windows of the other site | only its test vehicles
+
+transfer:
+  # The trained ensemble on the real US-101 reference sample (test only; never trained on).
+  sample: ""                  # NGSIM text file (.txt/.gz) to score instead of the shipped sample
+  added_noise:                # robustness check: raw-NGSIM-like tracking noise on the sample
+    lateral_m: 0.15
+    longitudinal_m: 0.3
+    correlation_s: 1.0
+    jitter_m: 0.05

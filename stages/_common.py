@@ -11,7 +11,7 @@ from typing import Any, TypeVar
 
 import yaml
 
-from laneintent.config import parse_section
+from laneintent.config import check_sections, parse_section
 from laneintent.errors import ConfigError, LaneintentError
 
 T = TypeVar("T")
@@ -30,6 +30,7 @@ def load_params(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: not valid YAML: {str(exc).splitlines()[0]}") from None
     if not isinstance(params, dict):
         raise ConfigError(f"{path}: expected a mapping of sections")
+    check_sections(params, str(path))
     return params
 
 

@@ -27,7 +27,7 @@ import torch
 import typer
 from threadpoolctl import threadpool_limits
 
-from laneintent.artifacts import write_json
+from laneintent.artifacts import split_timings, write_json
 from laneintent.config import BaseConfig, BaselinesConfig, EvaluateConfig
 from laneintent.imbalance import run_imbalance
 from laneintent.modelling import load_window_set
@@ -49,6 +49,8 @@ def main(
                                        help="Metrics JSON of the paper's baselines."),
     imbalance_out: Path = typer.Option(Path("metrics/imbalance.json"),
                                        help="Metrics JSON of the imbalance comparators."),
+    timings_out: Path = typer.Option(Path("metrics/baselines_timings.json"),
+                                     help="Wall-clock seconds of each fit (not a metric)."),
     params: Path = typer.Option(Path("params.yaml"), help=PARAMS_OPTION_HELP),
 ) -> None:
     """Train and score the paper's baselines and the imbalance comparators."""
@@ -78,10 +80,14 @@ def main(
         imbalance = run_imbalance(train, test, config, measures, base.seed, log=_echo)
         imbalance = {"sites": list(base.sites), **imbalance,
                      "wall_s": round(time.perf_counter() - started, 2)}
-        write_json(baselines, baselines_out)
-        write_json(imbalance, imbalance_out)
+        baselines_metrics, baselines_timings = split_timings(baselines)
+        imbalance_metrics, imbalance_timings = split_timings(imbalance)
+        write_json(baselines_metrics, baselines_out)
+        write_json(imbalance_metrics, imbalance_out)
+        write_json({"baselines": baselines_timings, "imbalance": imbalance_timings},
+                   timings_out)
         _echo(f"baselines: wrote {baselines_out} ({baselines['wall_s']} s) and "
-              f"{imbalance_out} ({imbalance['wall_s']} s)")
+              f"{imbalance_out} ({imbalance['wall_s']} s); timings in {timings_out}")
 
     run_stage(run)
 

@@ -1,8 +1,10 @@
 """``download`` stage: canonical trajectory tables per site and recording.
 
 Writes ``<out>/<site>/<recording>.parquet`` and ``<out>/<site>/geometry.json`` for every site,
-and ``metrics/download.json``. The whole output directory is built beside the target and
-swapped in at the end, so a failed run leaves the previous output untouched.
+and ``metrics/download.json``. Wall-clock timings (simulation and stage times) go to
+``<out>/timings.json`` instead, so that ``dvc metrics diff`` shows data, not clock noise. The
+whole output directory is built beside the target and swapped in at the end, so a failed run
+leaves the previous output untouched.
 """
 
 from __future__ import annotations
@@ -24,6 +26,14 @@ from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
 
 app = typer.Typer(add_completion=False, help=__doc__)
 
+REPAIR_COUNTS = ("duplicate_rows_dropped", "header_lines_skipped", "other_location_rows_dropped",
+                 "single_row_tracks_dropped", "frame_gaps", "frames_missing_in_gaps")
+"""Repairs of the NGSIM normaliser and portal reader (:mod:`laneintent.sources.ngsim_format`),
+summed per site; a recording lists only those that happened, the totals list all."""
+
+TIMINGS = frozenset({"sim_wall_s", "sumo_wall_s"})
+"""Source figures that are wall-clock times: kept out of the tracked metrics."""
+
 
 def recordings_for(site: str, config: DownloadConfig, seed: int,
                    workdir: Path) -> tuple[SiteGeometry, Iterator[Recording]]:
@@ -44,8 +54,8 @@ def recordings_for(site: str, config: DownloadConfig, seed: int,
 def site_totals(per_recording: dict[str, dict[str, float]]) -> dict[str, float]:
     """Sums over a site's recordings; lane changes per vehicle and the row-weighted mean speed
     over all of them."""
-    summed = ("rows", "vehicles", "lane_changes_left", "lane_changes_right",
-              "duplicate_rows_dropped")
+    summed = ["rows", "vehicles", "lane_changes_left", "lane_changes_right",
+              *REPAIR_COUNTS]
     total = {key: sum(r.get(key, 0) for r in per_recording.values()) for key in summed}
     changes = total["lane_changes_left"] + total["lane_changes_right"]
     total["lane_changes_per_vehicle"] = round(changes / total["vehicles"], 4) if total[
@@ -69,6 +79,7 @@ def main(
         base = section(all_params, BaseConfig, "base")
         config = section(all_params, DownloadConfig, "download")
         report: dict[str, object] = {"source": config.source, "sites": {}}
+        timings: dict[str, dict[str, object]] = {}
         with atomic_directory(out) as staging:
             for site in base.sites:
                 started = time.perf_counter()
@@ -78,11 +89,15 @@ def main(
                 site_dir.mkdir(parents=True)
                 geometry.to_json(site_dir / "geometry.json")
                 per_recording: dict[str, dict[str, float]] = {}
+                site_timings: dict[str, object] = {"recordings": {}}
                 for rec in recordings:
                     write_parquet(rec.table, site_dir / f"{rec.recording}.parquet")
                     figures = trajectory_figures(rec.table, geometry)
+                    source_figures = {k: v for k, v in rec.figures.items() if k not in TIMINGS}
+                    site_timings["recordings"][rec.recording] = {  # type: ignore[index]
+                        k: v for k, v in rec.figures.items() if k in TIMINGS}
                     per_recording[rec.recording] = {**figures, **dict(rec.repairs),
-                                                    **dict(rec.figures)}
+                                                    **source_figures}
                     typer.echo(f"{site}/{rec.recording}: {figures['rows']} rows, "
                                f"{figures['vehicles']} vehicles, "
                                f"{figures['lane_changes_left']} LCL / "
@@ -91,8 +106,10 @@ def main(
                 report["sites"][site] = {  # type: ignore[index]
                     "recordings": per_recording,
                     "total": site_totals(per_recording),
-                    "wall_s": round(time.perf_counter() - started, 2),
                 }
+                site_timings["wall_s"] = round(time.perf_counter() - started, 2)
+                timings[site] = site_timings
+            write_json(timings, staging / "timings.json")
         write_json(report, metrics)
 
     run_stage(run)

@@ -2,8 +2,9 @@
 
 Test vehicles only; LK windows discarded at random (seeded) until LK = the mean of the LC class
 counts. Writes ``metrics/evaluate.json`` (multiclass, adopted, by number of members,
-calibration, detection vs TTLC, bootstrap intervals), DVC plot data and PNG figures under
-``--plots``.
+calibration, detection vs TTLC, bootstrap intervals, and the lane-change event measures of
+:mod:`laneintent.events`, as the ``transfer`` stage reports them for the real sample), DVC
+plot data and PNG figures under ``--plots``.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import typer
 from laneintent.artifacts import write_json
 from laneintent.artifacts_models import load_ensemble
 from laneintent.config import AETrainConfig, BaseConfig, EvaluateConfig, MCBEConfig
-from laneintent.evaluation import ensemble_proba, evaluate_members
+from laneintent.evaluation import ensemble_proba, evaluate_members, lane_change_event_measures
 from laneintent.modelling import (
     balanced_test_set,
     load_shared_encoder,
@@ -54,7 +55,10 @@ def main(
         result = evaluate_members(test.labels, proba, test.ttlc, test.vehicles, config,
                                   base.seed)
         result["sites"] = list(base.sites)
-        write_plot_data(result, test.labels, ensemble_proba(proba).argmax(axis=1), plots)
+        predicted = ensemble_proba(proba).argmax(axis=1)
+        result["events"] = lane_change_event_measures(test, predicted, config,
+                                                      config.event_thresholds_s, base.seed)
+        write_plot_data(result, test.labels, predicted, plots)
         write_figures(result, plots, title="+".join(base.sites))
         write_json(result, metrics)
         adopted = result["adopted"]

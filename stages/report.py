@@ -39,6 +39,8 @@ def main(
     generalize: Path | None = typer.Option(None),
     baselines: Path | None = typer.Option(None),
     imbalance: Path | None = typer.Option(None),
+    transfer: Path | None = typer.Option(None),
+    fidelity: Path | None = typer.Option(None),
     figure: list[str] = typer.Option([], help="Figure paths relative to the report."),
     out: Path = typer.Option(Path("metrics/report.md")),
 ) -> None:
@@ -53,6 +55,8 @@ def main(
             generalize=_read(generalize),
             baselines=_read(baselines),
             imbalance=_read(imbalance),
+            transfer=_read(transfer),
+            fidelity=_read(fidelity),
             figures=tuple(figure),
         )
         write_text(text, out)

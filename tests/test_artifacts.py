@@ -21,3 +21,40 @@ def test_write_parquet_round_trip(tmp_path) -> None:
     table = pa.table({"x": [1, 2, 3]})
     write_parquet(table, tmp_path / "sub" / "t.parquet")
     assert pq.read_table(tmp_path / "sub" / "t.parquet").equals(table)
+
+
+def test_stale_staging_directories_of_dead_processes_are_removed(tmp_path) -> None:
+    import os
+    import subprocess
+    import sys
+
+    from laneintent.artifacts import atomic_directory
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True)
+    dead_pid = int(dead.stdout)
+    target = tmp_path / "raw"
+    stale = tmp_path / f".raw.{dead_pid}.abc123"
+    (stale / "us101").mkdir(parents=True)
+    (stale / "us101" / "0750am-0805am.parquet").write_text("finished but orphaned")
+    alive = tmp_path / f".raw.{os.getpid()}.live01"  # a concurrent run of this process
+    alive.mkdir()
+    unrelated = tmp_path / ".rawdata.1.x"
+    unrelated.mkdir()
+    with atomic_directory(target) as staging:
+        assert staging.name.startswith(f".raw.{os.getpid()}.")
+        (staging / "done").write_text("ok")
+    assert not stale.exists()
+    assert alive.exists() and unrelated.exists()
+    assert (target / "done").read_text() == "ok"
+
+
+def test_split_timings_separates_wall_clock_keys_at_every_depth() -> None:
+    from laneintent.artifacts import split_timings
+
+    result = {"accuracy": 0.8, "wall_s": 3.2,
+              "models": {"a": {"f1": 0.9, "fit_s": 1.5}, "b": {"f1": 0.7}}}
+    kept, timings = split_timings(result)
+    assert kept == {"accuracy": 0.8, "models": {"a": {"f1": 0.9}, "b": {"f1": 0.7}}}
+    assert timings == {"wall_s": 3.2, "models": {"a": {"fit_s": 1.5}}}
+    assert split_timings(4) == (4, None)

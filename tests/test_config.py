@@ -53,3 +53,49 @@ def test_configs_are_frozen() -> None:
     config = parse_section(BaseConfig, {"seed": 3}, "base")
     with pytest.raises(AttributeError):
         config.seed = 4  # type: ignore[misc]
+
+
+def test_every_params_section_parses_and_the_simulation_defaults_equal_params() -> None:
+    from laneintent.config import SECTIONS, check_sections
+
+    params = yaml.safe_load((ROOT / "params.yaml").read_text())
+    check_sections(params)
+    assert set(params) == set(SECTIONS)
+    for name, cls in SECTIONS.items():
+        parse_section(cls, params[name], name)
+    # The library's defaults are the calibrated values of params.yaml (no hidden second set).
+    sim = parse_section(DownloadConfig, params["download"], "download").sim
+    assert sim == SimConfig()
+
+
+@pytest.mark.parametrize(("sites", "message"), [
+    ([], "base.sites = []: name at least one site"),
+    (["us101", "us101"], "base.sites = ['us101', 'us101']: us101 listed twice"),
+])
+def test_empty_or_repeated_sites_are_errors(sites: list[str], message: str) -> None:
+    with pytest.raises(ConfigError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        parse_section(BaseConfig, {"sites": sites}, "base")
+
+
+def test_a_misspelt_section_is_an_error_naming_the_known_ones(tmp_path: Path) -> None:
+    from stages._common import load_params
+
+    path = tmp_path / "params.yaml"
+    path.write_text("base:\n  seed: 1\nmcbee:\n  n_estimators: 3\n")
+    with pytest.raises(ConfigError) as info:
+        load_params(path)
+    message = str(info.value)
+    assert "unknown section 'mcbee'" in message and "mcbe" in message.split("known:")[1]
+    assert str(path) in message and "\n" not in message
+
+
+@pytest.mark.parametrize("text", ["1e-3", "1E-3", "5e+0"])
+def test_a_float_in_exponent_notation_is_accepted(text: str) -> None:
+    from laneintent.config import TrainingConfig
+
+    value = yaml.safe_load(f"learning_rate: {text}")["learning_rate"]
+    assert isinstance(value, str)  # what YAML 1.1 makes of it
+    parsed = parse_section(TrainingConfig, {"learning_rate": value}, "train_ae.training")
+    assert parsed.learning_rate == float(text)
+    with pytest.raises(ConfigError, match="expected float"):
+        parse_section(TrainingConfig, {"learning_rate": "fast"}, "train_ae.training")

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import email.utils
 import socket
 import threading
+import time
 import zipfile
 from collections import Counter
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -100,12 +102,19 @@ class FakePortal:
     ``faults[offset]`` is a list consumed one per request for that page: ``"503"``, ``"429"``
     (answered with that status; 429 with ``Retry-After: 1``), ``"drop"`` (headers promise the
     whole page, half of it is sent, then the connection is closed) or ``"short"`` (half the
-    page's lines, sent as if complete).
+    page's lines, sent as if complete). Connection-close framing (no Content-Length: the body
+    ends where the server closes, so a cut is invisible to HTTP): ``"close"`` (the whole page),
+    ``"cut:<n>"`` (the header and the first ``n`` rows, cut at a line end) and ``"cut-row"``
+    (cut inside the last row).
+
+    ``faults["count"]`` does the same for the row count query: ``"503"``, ``"429"``,
+    ``"429-date"`` (Retry-After as an HTTP date 2 s ahead), ``"400"``, ``"garbage"`` (200, no
+    number) or ``"cut"`` (close framing, cut inside the number).
     """
 
     def __init__(self, lines_by_location: dict[str, list[str]]) -> None:
         self.lines = lines_by_location
-        self.faults: dict[int, list[str]] = {}
+        self.faults: dict[int | str, list[str]] = {}
         self.requests: Counter[str] = Counter()
         self.bad_queries: list[str] = []
         portal = self
@@ -132,7 +141,21 @@ class FakePortal:
         rows = self.lines[location]
         if query.get("$select") == "count(*)":
             self.requests["count"] += 1
-            return self.send(handler, 200, f'"count"\n"{len(rows):,}"\n'.encode())
+            answer = f'"count"\n"{len(rows):,}"\n'.encode()
+            fault = self.faults.get("count", [])
+            kind = fault.pop(0) if fault else None
+            if kind in ("503", "400"):
+                return self.send(handler, int(kind), b"no count today")
+            if kind == "429":
+                return self.send(handler, 429, b"slow down", {"Retry-After": "1"})
+            if kind == "429-date":
+                when = email.utils.formatdate(time.time() + 2.0, usegmt=True)
+                return self.send(handler, 429, b"slow down", {"Retry-After": when})
+            if kind == "garbage":
+                return self.send(handler, 200, b'"count"\n"many"\n')
+            if kind == "cut":
+                return self.send_closing(handler, answer[: len(answer) - 3])
+            return self.send(handler, 200, answer)
         if (query.get("$select") != ",".join(PORTAL_COLUMNS) or query.get("$order") != ":id"):
             self.bad_queries.append(handler.path)
             return self.send(handler, 400, b'{"message": "bad query"}')
@@ -149,6 +172,13 @@ class FakePortal:
         if kind == "short":  # a page cut at a line end, and nothing tells the client
             lines = body.splitlines(keepends=True)
             return self.send(handler, 200, b"".join(lines[: len(lines) // 2]))
+        if kind == "close":
+            return self.send_closing(handler, body)
+        if kind is not None and kind.startswith("cut:"):
+            lines = body.splitlines(keepends=True)
+            return self.send_closing(handler, b"".join(lines[: 1 + int(kind[4:])]))
+        if kind == "cut-row":
+            return self.send_closing(handler, body[: len(body) - 4])
         if kind == "drop":
             handler.send_response(200)
             handler.send_header("Content-Type", "text/csv")
@@ -171,6 +201,17 @@ class FakePortal:
         handler.send_header("Content-Length", str(len(body)))
         handler.end_headers()
         handler.wfile.write(body)
+
+    @staticmethod
+    def send_closing(handler: BaseHTTPRequestHandler, body: bytes) -> None:
+        """Connection-close framing: no Content-Length, the body ends where the server closes."""
+        handler.send_response(200)
+        handler.send_header("Content-Type", "text/csv")
+        handler.send_header("Connection", "close")
+        handler.end_headers()
+        handler.wfile.write(body)
+        handler.wfile.flush()
+        handler.close_connection = True
 
     def __enter__(self) -> FakePortal:
         self.thread.start()

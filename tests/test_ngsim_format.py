@@ -157,7 +157,9 @@ def test_duplicates_equal_after_number_parsing_are_exact(tmp_path: Path) -> None
 def test_text_file_with_ngsim_header_line(tmp_path: Path) -> None:
     path = write_text(tmp_path / "t.txt", [" ".join(NGSIM_COLUMNS), *ROWS])
     assert read_ngsim_text(path)["line"].tolist() == [2, 3, 4, 5, 6]
-    check_expected_values(run(path)[0])
+    table, repairs = run(path)
+    check_expected_values(table)
+    assert repairs == {"duplicate_rows_dropped": 0, "header_lines_skipped": 1}
     path = write_text(tmp_path / "t.txt", [" ".join(NGSIM_COLUMNS).replace("Local_X", "X"),
                                             *ROWS])
     with pytest.raises(DataError, match=r"row 1, column 'Local_X': header names 'x' where"):
@@ -257,6 +259,30 @@ BAD_TEXT_CASES = {
     "truncated first line": (
         [" ".join(ROWS[0].split()[:5]), *ROWS[1:]],
         "row 1, column 'Local_Y': 5 fields, expected 18: missing column"),
+    "17 fields in the middle": (
+        [ROWS[0], ROWS[1], " ".join(ROWS[2].split()[:11] + ROWS[2].split()[12:]), *ROWS[3:]],
+        "row 3, column 'Time_Headway': 17 fields, expected 18: missing column"),
+    "speed of 1e30 ft/s": (
+        [ROWS[0], replace_field(ROWS[1], "v_Vel", "1e30"), *ROWS[2:]],
+        "row 2, column 'v_Vel': implausible value 1e+30 ft/s (plausible: 0 to 229.7 ft/s)"),
+    "negative speed": (
+        [*ROWS[:3], replace_field(ROWS[3], "v_Vel", "-2.5"), ROWS[4]],
+        "row 4, column 'v_Vel': negative value (-2.5 ft/s; plausible: 0 to 229.7 ft/s)"),
+    "position of 1e30 ft": (
+        [ROWS[0], ROWS[1], replace_field(ROWS[2], "Local_Y", "1e30"), *ROWS[3:]],
+        "row 3, column 'Local_Y': implausible value 1e+30 ft"),
+    "lateral position off the road": (
+        [replace_field(ROWS[0], "Local_X", "-40"), *ROWS[1:]],
+        "row 1, column 'Local_X': implausible value -40 ft (plausible on the us101 road: -14.6 "
+        "to 91.93 ft)"),
+    "file in metres": (
+        [replace_field(replace_field(r, "v_Length", f"{float(r.split()[8]) * 0.3048:.2f}"),
+                       "v_Width", f"{float(r.split()[9]) * 0.3048:.2f}") for r in ROWS],
+        "row 1, column 'v_Length': median vehicle length 4.42 ft is implausibly small"),
+    "first bad cell in file order": (
+        [ROWS[0], replace_field(ROWS[1], "Space_Headway", "far"),
+         replace_field(ROWS[2], "Vehicle_ID", "two"), *ROWS[3:]],
+        "row 2, column 'Space_Headway': not a number: 'far'"),
 }
 
 
@@ -315,7 +341,7 @@ BAD_CSV_CASES = {
         "row 2, column 'v_Vel': not a number: 'fast'"),
     "truncated last line": (
         PORTAL_HEADER, [*PORTAL_LINES[:4], ",".join(ROWS[4].split()[:5])],
-        "row 6, column 'Local_Y': line ends after 5 of 19 fields"),
+        "row 6, column 'Local_Y': 5 fields, expected 19 (as in the header)"),
 }
 
 

@@ -82,9 +82,20 @@ def test_repro_produces_every_metric_and_says_the_data_is_simulated(repo: Path) 
     assert set(download["sites"]) == {"us101", "i80"}
     generalize = json.loads((repo / "metrics/generalize.json").read_text())
     assert {"AE-SVM", "AE-SVM2", "AE-SVM*", "AE-SVM2*"} <= set(generalize["us101_to_i80"])
+    assert evaluate["events"]["n_events"] > 0
+    transfer = json.loads((repo / "metrics/transfer.json").read_text())
+    # The real sample, whatever the tiny models make of it: 50 LCL / 97 LCR windows, all LK kept.
+    assert transfer["clean"]["class_counts"]["LCL"] == 50
+    assert transfer["clean"]["class_counts"]["LCR"] == 97
+    assert transfer["clean"]["events"]["n_events"] == 13
+    assert 0.0 <= transfer["summary"]["real"]["balanced_accuracy"] <= 1.0
+    fidelity = json.loads((repo / "metrics/fidelity.json").read_text())
+    assert fidelity["measures"]["lk_abs_v_y"]["n_real"] == transfer["clean"]["class_counts"]["LK"]
     report = (repo / "metrics/report.md").read_text()
     assert "The data is simulated" in report
-    for png in ("metrics_vs_members", "lc_probability_vs_ttlc", "confusion", "reliability"):
+    assert "Real-road transfer" in report and "Simulation fidelity" in report
+    for png in ("metrics_vs_members", "lc_probability_vs_ttlc", "confusion", "reliability",
+                "transfer_lc_probability_vs_ttlc", "fidelity"):
         assert (repo / "metrics/plots" / f"{png}.png").stat().st_size > 1000
 
 

@@ -16,14 +16,11 @@ from laneintent.lanechanges import LEFT, RIGHT, find_lane_changes
 from laneintent.schema import FEET, TRAJECTORY_SCHEMA, validate_trajectories
 from laneintent.sites import RECORDINGS, US101_AUX_SPAN, sim_geometry
 from laneintent.sources.sim import (
-    NOISE_CORRELATION_S,
-    NOISE_SMOOTH_SHARE,
     fcd_to_ngsim,
     find_sumo_binary,
     lane_ids_from_position,
     recording_seeds,
     simulate_site,
-    tracking_noise,
 )
 from laneintent.sources.sumo_network import (
     SPEED_LIMIT_M_S,
@@ -159,22 +156,6 @@ def test_fcd_rows_become_ngsim_rows_in_feet() -> None:
     assert rows["Space_Headway"].iloc[0] == 0.0
 
 
-def test_tracking_noise_has_the_configured_spread_and_smoothness() -> None:
-    rng = np.random.default_rng(5)
-    lengths = np.full(400, 300)
-    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
-    noise = tracking_noise(starts, int(lengths.sum()), 0.2, rng)
-    assert noise.std() == pytest.approx(0.2, rel=0.05)
-    tracks = noise.reshape(400, 300)
-    lag1 = np.corrcoef(tracks[:, 1:].ravel(), tracks[:, :-1].ravel())[0, 1]
-    expected = NOISE_SMOOTH_SHARE * np.exp(-0.1 / NOISE_CORRELATION_S)
-    assert lag1 == pytest.approx(expected, abs=0.03)
-    # Tracks are independent: a track's start does not continue the previous track's end.
-    across = np.corrcoef(tracks[1:, 0], tracks[:-1, -1])[0, 1]
-    assert abs(across) < 0.15
-    assert not tracking_noise(starts, int(lengths.sum()), 0.0, rng).any()
-
-
 def test_recording_seeds_differ_per_site_and_recording() -> None:
     seeds = {recording_seeds(0, site, k) for site in ("us101", "i80") for k in range(3)}
     assert len(seeds) == 6
@@ -248,20 +229,39 @@ def test_scene_tables_hold_the_schema_and_lane_ids(scene) -> None:
             here = np.clip(y[lane == lane_id], 0.0, g.length)
             assert here.min() >= spec.start and here.max() <= spec.end, lane_id
         lanes_seen |= set(np.unique(lane).tolist())
-        assert rec.repairs == {"duplicate_rows_dropped": 0}
+        assert rec.repairs["duplicate_rows_dropped"] == 0
         assert rec.figures["sim_wall_s"] > 0 and rec.figures["vehicles_inserted"] > 0
     assert lanes_seen == set(g.lane_ids)  # ramps and auxiliary lane are used
 
 
 @pytest.mark.slow
-def test_scene_lane_ids_are_the_border_rule_on_local_x(scene) -> None:
+def test_scene_lane_ids_follow_the_true_position_not_the_noise(scene) -> None:
     site, recordings = scene
     g = sim_geometry(site)
     for rec in recordings:
         x = rec.table.column("local_x").to_numpy()
         y = rec.table.column("local_y").to_numpy()
         lane = rec.table.column("lane_id").to_numpy()
-        np.testing.assert_array_equal(lane, lane_ids_from_position(x, y, g))
+        from_noisy = lane_ids_from_position(x, y, g)
+        # The border rule on the noisy Local_X agrees except where the tracker's drift carries
+        # a vehicle near a border across it: a few rows, never most.
+        agree = np.mean(lane == from_noisy)
+        assert 0.97 < agree < 1.0
+        off = lane != from_noisy
+        borders = np.array(sorted({b for ln in g.lanes for b in (ln.left, ln.right)}))
+        near = np.min(np.abs(x[off, None] - borders[None, :]), axis=1)
+        assert np.median(near) < 0.6
+
+
+@pytest.mark.slow
+def test_noise_moves_lanes_reads_lane_ids_off_the_noisy_position(tmp_path: Path) -> None:
+    config = replace(SCENE, duration_s=20.0, warmup_s=20.0, noise_moves_lanes=True)
+    g = sim_geometry("i80")
+    for rec in simulate_site("i80", config, seed=3, workdir=tmp_path):
+        x = rec.table.column("local_x").to_numpy()
+        y = rec.table.column("local_y").to_numpy()
+        np.testing.assert_array_equal(rec.table.column("lane_id").to_numpy(),
+                                      lane_ids_from_position(x, y, g))
 
 
 @pytest.mark.slow
@@ -278,9 +278,13 @@ def test_scene_lane_keepers_wander_and_positions_are_noisy(scene) -> None:
     keepers = per_vehicle[(per_vehicle.lanes == 1) & (per_vehicle.n >= 50)]
     # Neither pinned to the lane centre (0) nor drifting across the lane.
     assert 0.15 < keepers["std"].median() < 0.6
-    # Frame-to-frame jitter exists (tracking noise) but is small against a lane width.
-    step = np.abs(np.diff(x))[np.diff(vehicle) == 0]
-    assert 0.05 < np.median(step) < 0.3
+    # The tracking noise is smooth: the lateral velocity differentiated from the track stays as
+    # small as on real roads (real US-101 lane keepers: median |v_y| 0.09 m/s), where white
+    # jitter of a few centimetres would give ~1 m/s.
+    same = np.diff(vehicle) == 0
+    v_y = np.abs(np.diff(x))[same & (np.diff(lane) == 0)] / 0.1
+    assert 0.03 < np.median(v_y) < 0.2
+    assert np.median(np.abs(np.diff(x))[same]) > 0.0  # but positions do move
 
 
 @pytest.mark.slow

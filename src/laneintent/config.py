@@ -10,6 +10,7 @@ is allowed. Ranges live in field metadata: ``min``/``max`` (inclusive), ``gt``/`
 from __future__ import annotations
 
 import dataclasses
+import re
 import types
 import typing
 from dataclasses import dataclass, field
@@ -18,6 +19,8 @@ from typing import Any, Literal, TypeVar, get_args, get_origin, get_type_hints
 from laneintent.errors import ConfigError
 
 T = TypeVar("T")
+
+_EXPONENT_FLOAT = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
 
 
 def _range(**bounds: float) -> dict[str, float]:
@@ -75,6 +78,9 @@ def _convert(value: Any, tp: Any, key: str) -> Any:
             return value
     elif tp is float:
         if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+        # YAML 1.1 reads an exponent without a dot ("1e-3") as a string: accept it as a number.
+        if isinstance(value, str) and _EXPONENT_FLOAT.fullmatch(value.strip()):
             return float(value)
     elif tp is str:
         if isinstance(value, str):
@@ -138,6 +144,14 @@ class BaseConfig:
     seed: int = field(default=0, metadata=_range(min=0))
     sites: tuple[Literal["us101", "i80"], ...] = ("us101", "i80")
 
+    def __post_init__(self) -> None:
+        if not self.sites:
+            raise ConfigError("params: base.sites = []: name at least one site (us101, i80)")
+        repeated = sorted({site for site in self.sites if self.sites.count(site) > 1})
+        if repeated:
+            raise ConfigError(f"params: base.sites = {list(self.sites)}: "
+                              f"{', '.join(repeated)} listed twice")
+
 
 # ---------------------------------------------------------------------------------------------
 # download
@@ -151,12 +165,11 @@ class SimConfig:
     15-minute periods: ``demand_veh_per_h`` is the mainline inflow of each, and
     ``bottleneck_speed_m_s`` the speed held on the road just downstream of the section (a
     variable speed sign 50 m after it; a value at or above the 29 m/s limit means none), so that
-    queues spill back into the section as in NGSIM's congested periods. Defaults (seed 0): mean
-    speeds of about 26 / 20-22 / 9-11 m/s, over half of the heavy recordings' rows below
-    5 m/s. Defaults are calibrated to NGSIM (REFERENCE.md): about 0.13-0.2 lane changes per
-    vehicle, left changes
-    dominating on I-80 (ramp traffic moving left), relatively more right changes on US-101
-    (traffic heading for the off-ramp), lane keepers' median lateral std near 0.3 m.
+    queues spill back into the section as in NGSIM's congested periods. The defaults equal
+    ``params.yaml``, whose comments name the real targets each value was fitted to: congestion,
+    lateral dynamics of lane changes and tracking noise to the real US-101 sample
+    (``metrics/fidelity.json``), lane-change rates to NGSIM (REFERENCE.md: about 0.15-0.2 per
+    vehicle, left changes dominating on I-80, relatively more right changes on US-101).
 
     Traffic: ``us101_ramp_share`` / ``i80_ramp_share`` = on-ramp inflow as a share of the
     mainline inflow; ``us101_exit_share`` = share of the traffic that leaves by the US-101
@@ -170,23 +183,30 @@ class SimConfig:
     ``lc_speed_gain``, ``lc_keep_right``, ``lc_strategic``, ``lc_cooperative``,
     ``lc_sublane``, ``lc_assertive``, ``lc_impatience``, ``lc_lane_discipline``,
     ``lc_accel_lat_m_s2`` (``lcAccelLat``) and ``max_speed_lat_m_s`` (``maxSpeedLat``; with
-    the lateral acceleration bound it makes a change an S-shaped move over ~4 s).
+    the lateral acceleration bound it makes a change an S-shaped move, nearly straight until
+    2-3 s before the crossing as on real roads).
     ``action_step_s``: drivers' decision interval (``--default.action-step-length``).
 
     Road and runs: ``upstream_m`` / ``downstream_m`` of road before / after the recorded
     section; ``parallel_runs``: SUMO processes at once (at most the CPU count).
 
-    Tracking noise (``tracking_noise``): total standard deviation of the position noise
-    added before lane ids are read off, lateral and longitudinal (smooth part + jitter).
+    Tracking noise (``tracking_noise``), added to the positions before lane ids are read off
+    (:func:`laneintent.sources.sim.tracking_noise`): ``noise_lateral_m`` /
+    ``noise_longitudinal_m`` = standard deviation of a smooth Gaussian process with correlation
+    time ``noise_correlation_s``; ``noise_jitter_m`` = standard deviation of white frame-to-frame
+    jitter on top (both axes); ``noise_amplitude_spread`` = log-normal spread of each track's
+    noise amplitude (some vehicles are tracked worse than others); ``noise_moves_lanes``: read
+    lane ids off the noisy position (tracker drift near a border becomes a lane change) instead
+    of the true one.
     """
 
     duration_s: float = field(default=200.0, metadata=_range(gt=0, max=3600))
     warmup_s: float = field(default=60.0, metadata=_range(min=0, max=3600))
     demand_veh_per_h: tuple[float, ...] = field(
-        default=(5000.0, 6500.0, 8000.0), metadata=_range(gt=0, max=20000)
+        default=(6000.0, 7000.0, 8000.0), metadata=_range(gt=0, max=20000)
     )
     bottleneck_speed_m_s: tuple[float, ...] = field(
-        default=(14.0, 5.5, 4.0), metadata=_range(gt=0, max=50)
+        default=(8.0, 6.0, 4.5), metadata=_range(gt=0, max=50)
     )
     us101_ramp_share: float = field(default=0.04, metadata=_range(min=0, max=1))
     us101_exit_share: float = field(default=0.04, metadata=_range(min=0, max=1))
@@ -198,22 +218,26 @@ class SimConfig:
     lateral_resolution_m: float = field(default=0.4, metadata=_range(gt=0, max=3.7))
     lc_sigma: float = field(default=0.65, metadata=_range(min=0, max=1))
     lc_speed_gain: float = field(default=0.01, metadata=_range(min=0))
-    lc_keep_right: float = field(default=0.8, metadata=_range(min=0))
+    lc_keep_right: float = field(default=0.5, metadata=_range(min=0))
     lc_strategic: float = field(default=4.0, metadata=_range(min=0))
     lc_cooperative: float = field(default=1.0, metadata=_range(min=0, max=1))
     lc_sublane: float = field(default=1.0, metadata=_range(min=0))
     lc_assertive: float = field(default=2.0, metadata=_range(gt=0))
     lc_impatience: float = field(default=0.5, metadata=_range(min=-1, max=1))
     lc_lane_discipline: float = field(default=0.0, metadata=_range(min=0))
-    lc_accel_lat_m_s2: float = field(default=1.0, metadata=_range(gt=0, max=10))
-    max_speed_lat_m_s: float = field(default=1.0, metadata=_range(gt=0, max=5))
+    lc_accel_lat_m_s2: float = field(default=0.35, metadata=_range(gt=0, max=10))
+    max_speed_lat_m_s: float = field(default=0.9, metadata=_range(gt=0, max=5))
     action_step_s: float = field(default=0.1, metadata=_range(gt=0, max=2))
     upstream_m: float = field(default=300.0, metadata=_range(min=100, max=5000))
     downstream_m: float = field(default=120.0, metadata=_range(min=60, max=5000))
     parallel_runs: int = field(default=3, metadata=_range(min=1, max=16))
     tracking_noise: bool = True
-    noise_lateral_m: float = field(default=0.2, metadata=_range(min=0, max=2))
+    noise_lateral_m: float = field(default=0.22, metadata=_range(min=0, max=2))
     noise_longitudinal_m: float = field(default=0.3, metadata=_range(min=0, max=5))
+    noise_correlation_s: float = field(default=1.5, metadata=_range(gt=0, max=30))
+    noise_jitter_m: float = field(default=0.0, metadata=_range(min=0, max=2))
+    noise_amplitude_spread: float = field(default=0.8, metadata=_range(min=0, max=2))
+    noise_moves_lanes: bool = False
 
     def __post_init__(self) -> None:
         for key in ("demand_veh_per_h", "bottleneck_speed_m_s"):
@@ -621,6 +645,8 @@ class EvaluateConfig:
     ``critical_ttlc_s``; detection curves use TTLC bins of ``ttlc_bin_s`` up to ``horizon_s``
     (keep equal to ``preprocess.horizon_s``); calibration uses ``calibration_bins``
     equal-width confidence bins; intervals are percentile bootstraps over test vehicles.
+    ``event_thresholds_s``: TTLCs at which the lane-change event measures report the share of
+    events flagged with the correct side (:mod:`laneintent.events`; also used by ``transfer``).
     """
 
     critical_ttlc_s: float = field(default=1.5, metadata=_range(gt=0))
@@ -629,6 +655,8 @@ class EvaluateConfig:
     calibration_bins: int = field(default=10, metadata=_range(min=2, max=1000))
     bootstrap_resamples: int = field(default=1000, metadata=_range(min=10, max=100000))
     bootstrap_level: float = field(default=0.95, metadata=_range(gt=0, lt=1))
+    event_thresholds_s: tuple[float, ...] = field(default=(1.0, 2.0, 3.0),
+                                                  metadata=_range(gt=0, max=10))
 
 
 @dataclass(frozen=True)
@@ -644,3 +672,57 @@ class GeneralizeConfig:
 
     n_estimators: int = field(default=5, metadata=_range(min=1, max=1000))
     target_split: Literal["all", "test"] = "all"
+
+
+# ---------------------------------------------------------------------------------------------
+# transfer
+
+
+@dataclass(frozen=True)
+class AddedNoiseConfig:
+    """Tracking noise added to the real sample's positions for the robustness check
+    (:func:`laneintent.noise.tracking_noise`): ``lateral_m`` / ``longitudinal_m`` = std of the
+    smooth part with correlation time ``correlation_s``, ``jitter_m`` = std of white
+    frame-to-frame jitter. The defaults are raw-NGSIM-like: the CommonRoad excerpt is smoother
+    than the raw files (shared/real/README.md)."""
+
+    lateral_m: float = field(default=0.15, metadata=_range(min=0, max=2))
+    longitudinal_m: float = field(default=0.3, metadata=_range(min=0, max=5))
+    correlation_s: float = field(default=1.0, metadata=_range(gt=0, max=30))
+    jitter_m: float = field(default=0.05, metadata=_range(min=0, max=2))
+
+
+@dataclass(frozen=True)
+class TransferConfig:
+    """``transfer`` stage: the trained ensemble on the real reference sample.
+
+    ``sample``: an NGSIM text file (plain or ``.gz``) of US-101 rows to score instead of the
+    shipped sample (empty = :func:`laneintent.reference.reference_sample_path`).
+    ``added_noise``: the noise of the robustness check (scored beside the clean sample).
+    """
+
+    sample: str = ""
+    added_noise: AddedNoiseConfig = field(default_factory=AddedNoiseConfig)
+
+
+SECTIONS: dict[str, type] = {
+    "base": BaseConfig,
+    "download": DownloadConfig,
+    "preprocess": PreprocessConfig,
+    "train_ae": AETrainConfig,
+    "mcbe": MCBEConfig,
+    "evaluate": EvaluateConfig,
+    "generalize": GeneralizeConfig,
+    "baselines": BaselinesConfig,
+    "transfer": TransferConfig,
+}
+"""Every ``params.yaml`` section and its config class."""
+
+
+def check_sections(params: typing.Mapping[str, Any], source: str = "params") -> None:
+    """A misspelt section would be ignored by every stage (defaults run unnoticed): refuse
+    unknown top-level keys, naming the known ones."""
+    unknown = sorted(set(params) - set(SECTIONS))
+    if unknown:
+        raise ConfigError(f"{source}: unknown section '{unknown[0]}' (known: "
+                          f"{', '.join(SECTIONS)})")

@@ -6,9 +6,12 @@ which windows they pass.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from laneintent.config import EvaluateConfig
+from laneintent.events import event_bootstrap, event_outcomes, event_summary
 from laneintent.metrics import (
     adopted_counts,
     adopted_from_counts,
@@ -22,6 +25,9 @@ from laneintent.metrics import (
     multiclass_from_confusion,
     reliability,
 )
+
+if TYPE_CHECKING:
+    from laneintent.modelling import WindowSet
 
 
 def ensemble_proba(member_proba: np.ndarray, n_members: int | None = None) -> np.ndarray:
@@ -130,4 +136,18 @@ def evaluate_members(
         },
         "detection": {"member_index": one_member, **curves},
         "bootstrap": bootstrap_summary(y_true, full, ttlc, groups, settings, seed),
+    }
+
+
+def lane_change_event_measures(windows: WindowSet, y_pred: np.ndarray,
+                               settings: EvaluateConfig, thresholds_s: tuple[float, ...],
+                               seed: int) -> dict[str, object]:
+    """:func:`~laneintent.events.event_summary` with bootstrap intervals over vehicles."""
+    outcomes = event_outcomes(windows.event_keys(), windows.vehicles, windows.labels, y_pred,
+                              windows.ttlc)
+    return {
+        **event_summary(outcomes, thresholds_s),
+        "bootstrap": event_bootstrap(outcomes, thresholds_s,
+                                     n_resamples=settings.bootstrap_resamples,
+                                     level=settings.bootstrap_level, seed=seed + 3),
     }

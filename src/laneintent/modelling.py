@@ -31,7 +31,9 @@ class WindowSet:
 
     ``sequences (N, T, 36)`` float32, ``static (N, 7)`` float32, ``labels (N,)`` codes,
     ``ttlc (N,)`` seconds, ``vehicles (N,)`` keys ``site/recording/id`` (bootstrap groups and
-    vehicle-level validation splits), ``sites (N,)``.
+    vehicle-level validation splits), ``sites (N,)``; ``frames (N,)`` the last history frame
+    of each window where known (window files; with ``vehicles`` and ``ttlc`` it names each
+    window's lane-change event).
     """
 
     sequences: np.ndarray
@@ -40,13 +42,24 @@ class WindowSet:
     ttlc: np.ndarray
     vehicles: np.ndarray
     sites: np.ndarray
+    frames: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.labels)
 
     def take(self, index: np.ndarray) -> WindowSet:
         return WindowSet(self.sequences[index], self.static[index], self.labels[index],
-                         self.ttlc[index], self.vehicles[index], self.sites[index])
+                         self.ttlc[index], self.vehicles[index], self.sites[index],
+                         None if self.frames is None else self.frames[index])
+
+    def event_keys(self) -> np.ndarray:
+        """``(N,)`` key of each lane-change window's event, ``vehicle@frame`` of the lane
+        change (last history frame + TTLC); ``""`` for LK windows."""
+        if self.frames is None:
+            raise ValueError("these windows carry no frames")
+        change = self.frames.astype(np.int64) + np.rint(self.ttlc * 10).astype(np.int64)
+        keys = np.char.add(np.char.add(self.vehicles.astype(str), "@"), change.astype(str))
+        return np.where(self.labels != LK, keys, "")
 
     def class_counts(self) -> dict[str, int]:
         return {name: int(np.sum(self.labels == code))
@@ -66,27 +79,31 @@ def load_window_set(paths: Sequence[str | Path], split: str | None) -> WindowSet
         keys = np.char.add(np.char.add(np.char.add(site, "/"), np.char.add(recording, "/")),
                            vehicle)
         parts.append(WindowSet(data.features, data.static, data.labels.astype(np.int64),
-                               meta.column("ttlc").to_numpy().astype(np.float64), keys, site))
+                               meta.column("ttlc").to_numpy().astype(np.float64), keys, site,
+                               meta.column("frame").to_numpy().astype(np.int64)))
     if not parts:
         raise ValueError("no window files given")
     joined = WindowSet(*(np.concatenate([getattr(p, f) for p in parts]) for f in
-                         ("sequences", "static", "labels", "ttlc", "vehicles", "sites")))
+                         ("sequences", "static", "labels", "ttlc", "vehicles", "sites",
+                          "frames")))
     if len(joined) == 0:
         raise DataError(f"no {split or ''} windows in {', '.join(map(str, paths))}".replace(
             "  ", " "))
     return joined
 
 
-def balanced_test_set(windows: WindowSet, seed: int, purpose: str = "test") -> WindowSet:
-    """Discard LK windows at random until LK = the mean of the LC class counts (as the authors).
-
-    The mean is taken over the LC classes present; seeded by ``seed`` and ``purpose``.
-    """
-    counts = [int(np.sum(windows.labels == code)) for code in np.unique(windows.labels)
-              if code != LK]
+def balanced_test_index(labels: np.ndarray, seed: int, purpose: str = "test") -> np.ndarray:
+    """Rows kept when LK windows are discarded at random until LK = the mean of the LC class
+    counts (as the authors). The mean is taken over the LC classes present; seeded by ``seed``
+    and ``purpose``."""
+    counts = [int(np.sum(labels == code)) for code in np.unique(labels) if code != LK]
     target = int(np.ceil(np.mean(counts))) if counts else 0
-    kept = balance_lk(windows.labels, target, rng_for(seed, "balance", purpose))
-    return windows.take(kept)
+    return balance_lk(labels, target, rng_for(seed, "balance", purpose))
+
+
+def balanced_test_set(windows: WindowSet, seed: int, purpose: str = "test") -> WindowSet:
+    """``windows`` restricted to :func:`balanced_test_index`."""
+    return windows.take(balanced_test_index(windows.labels, seed, purpose))
 
 
 def train_autoencoder(windows: WindowSet, config: AETrainConfig, seed: int,

@@ -3,19 +3,26 @@
 The PNGs mirror the paper's figures: multiclass metrics vs number of base learners
 ("Multiclass classification performance") and the mean ± std of the predicted LC probability vs
 TTLC for one random member and the ensemble ("Mean and standard deviation of predicted
-lane-change probability"); plus a confusion matrix and a reliability diagram.
+lane-change probability"); plus a confusion matrix and a reliability diagram. The transfer
+stage adds the same LC-probability curve on the real sample beside the simulated one, and an
+overlay of the fidelity distributions (:mod:`laneintent.fidelity`).
 """
 
 from __future__ import annotations
 
 import csv
 import io
+from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from laneintent.artifacts import atomic_path, write_text
 from laneintent.metrics import CLASS_NAMES
+
+if TYPE_CHECKING:
+    from laneintent.modelling import WindowSet
 
 
 def _csv(rows: list[dict[str, object]]) -> str:
@@ -162,3 +169,106 @@ def write_figures(result: dict, out_dir: Path, title: str) -> list[Path]:
     paths.append(out_dir / "reliability.png")
     _save(fig, paths[-1])
     return paths
+
+
+def write_fidelity_figure(simulated: WindowSet, real: WindowSet, synthetic_ahead_m: float,
+                          path: Path, title: str) -> Path:
+    """Overlay of the simulated and real distributions (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from laneintent.fidelity import TTLC_BINS_S, bin_name, window_measures
+
+    sim = window_measures(simulated, synthetic_ahead_m)
+    ref = window_measures(real, synthetic_ahead_m)
+    fig, axes = plt.subplots(2, 3, figsize=(13, 7))
+    panels: Sequence[tuple[str, str, tuple[float, float]]] = (
+        ("lk_abs_v_y", "lane keepers |v_y| (m/s)", (0.0, 1.0)),
+        ("lk_abs_lateral_displacement", "lane keepers |y| over 4 s (m)", (0.0, 2.0)),
+        ("speed", "v_x (m/s)", (0.0, 32.0)),
+        ("space_headway", "headway to preceding (m)", (0.0, 100.0)),
+    )
+    for ax, (name, label, bounds) in zip(axes.ravel()[[0, 1, 3, 4]], panels, strict=True):
+        bins = np.linspace(*bounds, 41)
+        for values, tag, style in ((sim[name], "simulated", "-"), (ref[name], "real", "--")):
+            if len(values):
+                ax.hist(np.clip(values, *bounds), bins=bins, density=True, histtype="step",
+                        linestyle=style, linewidth=1.6, label=f"{tag} (n={len(values)})")
+        ax.set_xlabel(label)
+        ax.legend(fontsize=8)
+    centres = [(low + high) / 2 for low, high in TTLC_BINS_S]
+    for ax, quantity, label in ((axes[0, 2], "abs_v_y", "lane changes |v_y| (m/s), median"),
+                                (axes[1, 2], "abs_lateral_displacement",
+                                 "lane changes |y| over 4 s (m), median")):
+        for side, colour in (("left", "tab:blue"), ("right", "tab:orange")):
+            for values, tag, style in ((sim, "simulated", "-"), (ref, "real", "--")):
+                medians = [float(np.median(v)) if len(v) else np.nan for v in (
+                    values[f"lc_{side}_{quantity}_{bin_name(lo, hi)}"]
+                    for lo, hi in TTLC_BINS_S)]
+                ax.plot(centres, medians, style, marker="o", color=colour,
+                        label=f"{side}, {tag}")
+        ax.invert_xaxis()
+        ax.set_xlabel("TTLC (s)")
+        ax.set_ylabel(label)
+        ax.legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    _save(fig, path)
+    return path
+
+
+def transfer_detection_rows(simulated: dict, real: dict, noisy: dict | None = None
+                            ) -> list[dict[str, object]]:
+    """Ensemble LC-probability curve vs TTLC: simulated test set beside the real sample.
+
+    Each argument is a ``detection`` section (``evaluate.json`` / ``transfer.json``)."""
+    rows = []
+    curves = [("simulated", simulated), ("real", real)]
+    if noisy is not None:
+        curves.append(("real_noisy", noisy))
+    for i, t in enumerate(simulated["ensemble"]["ttlc_s"]):
+        row: dict[str, object] = {"ttlc_s": t}
+        for name, detection in curves:
+            mean = detection["ensemble"]["mean"]
+            row[f"{name}_mean"] = mean[i] if i < len(mean) else None
+        rows.append(row)
+    return rows
+
+
+def write_transfer_data(rows: list[dict[str, object]], path: Path) -> None:
+    """The curve of :func:`transfer_detection_rows` as DVC plot CSV."""
+    write_text(_csv(rows), path)
+
+
+def write_transfer_figure(rows: list[dict[str, object]], path: Path, title: str) -> Path:
+    """Mean predicted probability of the true lane change vs TTLC, simulated against real."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.8))
+    t = np.array([float(r["ttlc_s"]) for r in rows])
+    for key, label, style in (("simulated_mean", "simulated test set", "-"),
+                              ("real_mean", "real US-101 sample", "--"),
+                              ("real_noisy_mean", "real + added noise", ":")):
+        if key not in rows[0]:
+            continue
+        values = np.array([np.nan if r[key] is None else float(r[key]) for r in rows])
+        ax.plot(t, values, style, marker=".", label=label)
+    ax.axhline(0.5, color="k", lw=0.8, ls=":")
+    ax.set_xlim(t.max(), 0)
+    ax.set_ylim(0, 1)
+    ax.set_xlabel("TTLC [s]")
+    ax.set_ylabel("P(true lane change), ensemble")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    ax.set_title(title)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    _save(fig, path)
+    return path

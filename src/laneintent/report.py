@@ -136,6 +136,63 @@ def _imbalance(imbalance: Mapping[str, Any]) -> list[str]:
     return [*lines, ""]
 
 
+def _interval(boot: Mapping[str, Any] | None) -> str:
+    return "–" if not boot else f"[{boot['low']:.3f}, {boot['high']:.3f}]"
+
+
+def _transfer(transfer: Mapping[str, Any], evaluate: Mapping[str, Any] | None) -> list[str]:
+    sample = transfer["sample"]
+    lines = ["## Real-road transfer (beyond the paper)", "",
+             f"The ensemble trained on the default data, scored on the real reference sample "
+             f"({sample['rows']} rows, {sample['vehicles']} vehicles of NGSIM "
+             f"{sample['site']}; never trained on). Balanced as the test set; 95 % intervals "
+             "resample vehicles. *real + noise*: the sample with raw-NGSIM-like tracking noise "
+             "added (`transfer.added_noise`).", "",
+             "| | windows | balanced acc | 95 % | adopted F1 | 95 % | R LCL | R LK | R LCR "
+             "| LK false alarms | flagged at TTLC ≥ 1 s | median lead |", "|---" * 12 + "|"]
+    rows: list[tuple[str, Mapping[str, Any]]] = []
+    if evaluate is not None:
+        rows.append(("simulated test set", {"balanced": evaluate, "events": evaluate.get(
+            "events"), "n_windows": evaluate["n_windows"]}))
+    rows += [("real sample", transfer["clean"]), ("real + noise", transfer["noisy"])]
+    for name, part in rows:
+        balanced = part["balanced"]
+        recall = balanced["multiclass"]["recall"]
+        boot = balanced.get("bootstrap", {})
+        alarm = part.get("lk_false_alarm_rate", {}).get("value")
+        events = part.get("events") or {}
+        flagged = events.get("flagged", {}).get("ttlc_ge_1s")
+        lines.append(
+            f"| {name} | {part['n_windows']} | {_f(balanced['multiclass']['accuracy'])} | "
+            f"{_interval(boot.get('accuracy'))} | {_f(balanced['adopted']['f1'])} | "
+            f"{_interval(boot.get('adopted_f1'))} | {_f(recall['LCL'])} | {_f(recall['LK'])} | "
+            f"{_f(recall['LCR'])} | {_f(alarm)} | {_f(flagged)} | "
+            f"{_f(events.get('median_lead_s'))} s |")
+    events = transfer["clean"]["events"]
+    observed = events["n_observed_ttlc_ge"]
+    lines += ["", f"Real lane-change events: {events['n_events']} with windows "
+              f"({', '.join(f'{n} observed at TTLC ≥ {t}' for t, n in observed.items())}); "
+              "the median lead among events observed at TTLC ≥ "
+              + ", ".join(f"{t}: {_f(v)} s" for t, v in
+                          events["median_lead_s_observed_ttlc_ge"].items()) + ".", ""]
+    return lines
+
+
+def _fidelity(fidelity: Mapping[str, Any]) -> list[str]:
+    lines = ["## Simulation fidelity: what the classifier reads (metrics/fidelity.json)", "",
+             "| measure | n sim | n real | sim p50 | real p50 | sim p90 | real p90 "
+             "| Wasserstein-1 | KS |", "|---" * 9 + "|"]
+    for name, m in fidelity["measures"].items():
+        lines.append(f"| {name} | {m['n_simulated']} | {m['n_real']} | "
+                     f"{_f(m['simulated']['p50'])} | {_f(m['real']['p50'])} | "
+                     f"{_f(m['simulated']['p90'])} | {_f(m['real']['p90'])} | "
+                     f"{_f(m['wasserstein'])} | {_f(m['ks'])} |")
+    per_vehicle = fidelity.get("lane_changes_per_vehicle", {})
+    lines += ["", "Lane changes per vehicle: simulated "
+              f"{_f(per_vehicle.get('simulated'))}, real {_f(per_vehicle.get('real'))}.", ""]
+    return lines
+
+
 def build_report(
     *,
     source: str,
@@ -144,6 +201,8 @@ def build_report(
     generalize: Mapping[str, Any] | None = None,
     baselines: Mapping[str, Any] | None = None,
     imbalance: Mapping[str, Any] | None = None,
+    transfer: Mapping[str, Any] | None = None,
+    fidelity: Mapping[str, Any] | None = None,
     figures: tuple[str, ...] = (),
 ) -> str:
     """Markdown comparing our metrics with the paper's; sections appear for the inputs given."""
@@ -158,6 +217,10 @@ def build_report(
         lines += _baselines(baselines)
     if imbalance:
         lines += _imbalance(imbalance)
+    if transfer:
+        lines += _transfer(transfer, evaluate)
+    if fidelity:
+        lines += _fidelity(fidelity)
     if figures:
         lines += ["## Figures", ""] + [f"- [{f}]({f})" for f in figures] + [""]
     return "\n".join(lines)

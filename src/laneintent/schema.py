@@ -30,12 +30,16 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
 from laneintent.errors import DataError
+
+if TYPE_CHECKING:
+    from laneintent.sites import SiteGeometry
 
 FEET = 0.3048
 """Metres per foot: NGSIM distances are in feet, speeds in ft/s, accelerations in ft/s^2."""
@@ -64,6 +68,48 @@ TRAJECTORY_SCHEMA = pa.schema(
 
 VEHICLE_CLASSES = (1, 2, 3)
 """NGSIM v_Class: 1 motorcycle, 2 automobile, 3 truck."""
+
+# ---------------------------------------------------------------------------------------------
+# Plausibility: what a trajectory value can physically be. The NGSIM normaliser
+# (:func:`laneintent.sources.ngsim_format.normalise`) rejects a value outside these ranges (it
+# converts them to the file's units for the message). They are deliberately wide: they catch
+# garbage (1e30 ft/s, a negative speed, a position kilometres off the road) and wrong units,
+# not unusual driving; real NGSIM and the simulator stay well inside.
+
+PLAUSIBLE_RANGES: dict[str, tuple[float, float]] = {
+    # canonical column: (min, max), inclusive, SI units
+    "local_y": (-100.0, 1000.0),  # both study areas are < 650 m long
+    "length": (0.3, 40.0),  # 1 ft .. a long truck with trailer (NGSIM max ~ 23 m)
+    "width": (0.3, 5.0),
+    "speed": (0.0, 70.0),  # 252 km/h; NGSIM speeds are never negative
+    "acceleration": (-20.0, 20.0),  # 2 g; NGSIM v_Acc is clipped to +-11.2 ft/s^2 = 3.4 m/s^2
+    "space_headway": (0.0, 1500.0),
+    "time_headway": (0.0, 10000.0),  # NGSIM writes 9999.99 s for a stopped follower
+}
+"""Plausible range of each canonical column (SI units) that does not depend on the site;
+``local_x`` is decided by the site's road, see :func:`plausible_ranges`."""
+
+LATERAL_MARGIN_M = 5.0
+"""How far (m) ``local_x`` may lie beyond the site's outermost lane borders (tracking noise,
+vehicles on the shoulder, about a lane and a half)."""
+
+MIN_MEDIAN_LENGTH_M = 8.0 * FEET
+"""A recording whose median vehicle length is below this (8 ft = 2.4 m; real cars are ~15 ft)
+was written in metres, not in the feet the NGSIM format prescribes."""
+
+
+def plausible_ranges(geometry: SiteGeometry | None = None) -> dict[str, tuple[float, float]]:
+    """:data:`PLAUSIBLE_RANGES` plus ``local_x`` for the road of ``geometry`` (SI units).
+
+    ``local_x`` may lie from the leftmost lane border minus :data:`LATERAL_MARGIN_M` to the
+    rightmost border (ramps included) plus the margin; without a geometry it is not checked.
+    """
+    ranges = dict(PLAUSIBLE_RANGES)
+    if geometry is not None:
+        left = min(lane.left for lane in geometry.lanes)
+        right = max(lane.right for lane in geometry.lanes)
+        ranges["local_x"] = (left - LATERAL_MARGIN_M, right + LATERAL_MARGIN_M)
+    return ranges
 
 
 def validate_trajectories(

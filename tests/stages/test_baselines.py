@@ -80,18 +80,11 @@ def write_params(tmp_path: Path) -> Path:
 def invoke(tmp_path: Path, windows: Path, params: Path):
     baselines = tmp_path / "metrics" / "baselines.json"
     imbalance = tmp_path / "metrics" / "imbalance.json"
+    timings = tmp_path / "metrics" / "baselines_timings.json"
     result = CliRunner().invoke(app, ["--windows", str(windows), "--baselines-out",
                                       str(baselines), "--imbalance-out", str(imbalance),
-                                      "--params", str(params)])
+                                      "--timings-out", str(timings), "--params", str(params)])
     return result, baselines, imbalance
-
-
-def without_timings(value: object) -> object:
-    if isinstance(value, dict):
-        return {k: without_timings(v) for k, v in value.items() if k not in ("fit_s", "wall_s")}
-    if isinstance(value, list):
-        return [without_timings(v) for v in value]
-    return value
 
 
 def test_writes_both_metrics_files_deterministically(tmp_path: Path) -> None:
@@ -117,8 +110,13 @@ def test_writes_both_metrics_files_deterministically(tmp_path: Path) -> None:
     again.mkdir()
     result, baselines_again, imbalance_again = invoke(again, windows, params)
     assert result.exit_code == 0, result.output
-    assert without_timings(json.loads(baselines_again.read_text())) == without_timings(baselines)
-    assert without_timings(json.loads(imbalance_again.read_text())) == without_timings(imbalance)
+    # Timings live in their own file, so the tracked metrics are byte-identical between runs.
+    assert baselines_again.read_bytes() == baselines_path.read_bytes()
+    assert imbalance_again.read_bytes() == imbalance_path.read_bytes()
+    assert "fit_s" not in baselines_path.read_text() + imbalance_path.read_text()
+    timings = json.loads((tmp_path / "metrics" / "baselines_timings.json").read_text())
+    assert timings["baselines"]["wall_s"] > 0
+    assert set(timings["baselines"]["models"]) == set(BASELINES)
 
 
 def test_missing_windows_fail_with_one_line_and_no_output(tmp_path: Path) -> None:

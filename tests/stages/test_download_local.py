@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import logging
+import shutil
 from pathlib import Path
 
 import pyarrow.parquet as pq
@@ -130,3 +132,87 @@ def test_empty_file_and_nothing_usable(tmp_path: Path) -> None:
     assert result.stderr.strip().splitlines()[-1].startswith(
         f"error: {data}: nothing for us101 here")
     assert not out.exists()
+
+
+def test_single_text_file_of_any_name_and_its_repairs_in_the_metrics(
+        tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    # A header line, the lane-change rows (one exact duplicate) and a vehicle seen once.
+    lonely = ("9 150 1 1118846994700 30.000 400.000 6451137.641 1873344.962 15.0 6.0 2 50.00 "
+              "0.00 3 0 0 0.00 0.00")
+    header = ("Vehicle_ID Frame_ID Total_Frames Global_Time Local_X Local_Y Global_X Global_Y "
+              "v_Length v_Width v_Class v_Vel v_Acc Lane_ID Preceding Following Space_Headway "
+              "Time_Headway")
+    single = write_text(tmp_path / "cleaned export.txt", [header, *lane_change_rows(), lonely])
+    params = write_params(tmp_path, {"source": "local", "path": str(single)}, ["us101"])
+    with caplog.at_level(logging.INFO, logger="laneintent"):
+        result, out, metrics = invoke(tmp_path, params)
+    assert result.exit_code == 0, result.output
+    assert f"{single}: a single file given as download.path, read as us101 recording " \
+           f"{RECORDING}" in caplog.text
+    assert sorted(p.name for p in (out / "us101").iterdir()) == [f"{RECORDING}.parquet",
+                                                                 "geometry.json"]
+    figures = json.loads(metrics.read_text())["sites"]["us101"]["recordings"][RECORDING]
+    assert figures["rows"] == 40
+    assert figures["source_rows"] == 42
+    assert figures["duplicate_rows_dropped"] == 1
+    assert figures["header_lines_skipped"] == 1
+    assert figures["single_row_tracks_dropped"] == 1
+    assert "frame_gaps" not in figures  # counts that are zero are left out
+
+
+CSV_CASES = {
+    "empty": ("", "row 1: empty file: no header and no data rows"),
+    "semicolons": ("vehicle_id;frame_id;lane_id\n1;2;3\n",
+                   "row 1: fields are separated by ';', expected ','"),
+    "no header": ("\n".join(",".join(r.split()) for r in ROWS) + "\n",
+                  "row 1: no header line: line 1 holds data"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CSV_CASES))
+def test_csv_that_cannot_be_read_fails_cleanly(tmp_path: Path, case: str) -> None:
+    text, message = CSV_CASES[case]
+    data = tmp_path / "ngsim"
+    data.mkdir()
+    (data / "us101.csv").write_text(text)
+    params = write_params(tmp_path, {"source": "local", "path": str(data)}, ["us101"])
+    result, out, metrics = invoke(tmp_path, params)
+    assert result.exit_code == 1
+    errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
+    assert errors == [line for line in result.stderr.splitlines() if "error" in line.lower()]
+    assert len(errors) == 1
+    assert errors[0].startswith(f"error: {data / 'us101.csv'}, {message}")
+    assert not out.exists()
+    assert not metrics.exists()
+
+
+def test_ngsim_source_without_a_row_count(tmp_path: Path) -> None:
+    periods, served = us101_portal_data()
+    with FakePortal({"us-101": served}) as portal:
+        # No count, pages cut at a line end and inside a row behind connection-close framing.
+        portal.faults = {"count": ["503"] * 100, 7: ["cut:3", "cut:1"], 14: ["cut-row"],
+                         28: ["cut:2"]}
+        params = write_params(tmp_path, {"source": "ngsim", "portal": {
+            "base_url": portal.url, "page_size": 7, "backoff_s": 0.0,
+            "cache_dir": str(tmp_path / "cache")}}, ["us101"])
+        result, out, metrics = invoke(tmp_path, params)
+        assert result.exit_code == 0, result.output
+        report = json.loads(metrics.read_text())["sites"]["us101"]["recordings"]
+        for recording, expected in zip(["0750am-0805am", "0805am-0820am", "0820am-0835am"],
+                                       periods, strict=True):
+            check_table(pq.read_table(out / "us101" / f"{recording}.parquet"), expected)
+            assert report[recording]["rows"] == len(expected)
+
+        # A page that keeps losing rows: a loud failure, nothing written.
+        shutil.rmtree(tmp_path / "cache")
+        shutil.rmtree(out)
+        metrics.unlink()
+        portal.faults = {"count": ["503"] * 100, 7: ["cut:3"] * 100}
+        result, out, metrics = invoke(tmp_path, params)
+    assert result.exit_code == 1
+    errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1
+    assert errors[0].startswith("error: cannot show that the us101 portal download is "
+                                "complete: the portal gave no row count")
+    assert not out.exists()
+    assert not metrics.exists()

@@ -14,16 +14,22 @@ way the NGSIM video extraction produced them:
 
 * ``Local_Y`` = longitudinal front position from the section start, ``Local_X`` = lateral front
   centre position from the left road edge (the frame of :func:`laneintent.sites.sim_geometry`).
-* Tracking noise (``SimConfig.tracking_noise``) is added to both positions first; per vehicle
-  and axis it is the sum of a smooth component (first-order autoregressive, correlation time
-  :data:`NOISE_CORRELATION_S`, carrying :data:`NOISE_SMOOTH_SHARE` of the variance) and
-  frame-to-frame jitter (the rest), with total standard deviation ``noise_lateral_m`` /
-  ``noise_longitudinal_m``.
-* ``Lane_ID`` is read off the (noisy) ``Local_X`` against the geometry's lane borders, among
-  the lanes that exist at that ``Local_Y`` (ramps and the auxiliary lane by their longitudinal
-  spans; a position where no lane exists goes to the nearest one, see
-  :func:`lane_ids_from_position`), so the lane-change frame is the frame where the vehicle
-  centre crosses the border and lane ids may flicker near a border as NGSIM's do. SUMO's own
+* Tracking noise (``SimConfig.tracking_noise``) is added to both positions first: per vehicle
+  and axis a smooth, stationary Gaussian process (standard deviation ``noise_lateral_m`` /
+  ``noise_longitudinal_m``, autocorrelation ``exp(-lag**2 / (2 noise_correlation_s**2))``), the
+  slow wander of a video tracker's box, plus optional frame-to-frame jitter
+  (``noise_jitter_m``). The smooth part has a finite derivative (standard deviation
+  ``std / noise_correlation_s``), so a lateral velocity differentiated from the noisy track
+  stays as small as NGSIM's; white jitter would turn 0.1 m into ~1.4 m/s
+  (:func:`laneintent.noise.tracking_noise`).
+* ``Lane_ID`` is read off the vehicle's true front-centre position (before the tracking noise)
+  against the geometry's lane borders, among the lanes that exist at that ``Local_Y`` (ramps
+  and the auxiliary lane by their longitudinal spans; a position where no lane exists goes to
+  the nearest one, see :func:`lane_ids_from_position`), so the lane-change frame is the frame
+  where the vehicle centre crosses the border. Noise is measurement error only: a slow tracker
+  drift of a vehicle riding near a border would otherwise become a lane change that never
+  happened (with the default noise ~17 % of all events). ``noise_moves_lanes`` reads the lane
+  off the noisy position instead (lane ids that flicker and drift with the tracker). SUMO's own
   lane attribute is not used.
 * ``Preceding``/``Following``, ``Space_Headway`` and ``Time_Headway`` follow from the computed
   lanes at each frame.
@@ -34,8 +40,10 @@ and normaliser as the real data (:mod:`laneintent.sources.ngsim_format`).
 
 from __future__ import annotations
 
+import ctypes
 import os
 import shutil
+import signal
 import subprocess
 import time
 from collections.abc import Iterator
@@ -45,10 +53,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
-from scipy.signal import lfilter
 
 from laneintent.config import SimConfig
 from laneintent.errors import LaneintentError
+from laneintent.noise import tracking_noise
 from laneintent.schema import FEET
 from laneintent.sites import RECORDINGS, SITES, SiteGeometry, sim_geometry
 from laneintent.sources import Recording
@@ -67,10 +75,6 @@ from laneintent.sources.sumo_network import (
 STEP_S = 0.1
 """SUMO step and NGSIM frame period (10 Hz)."""
 
-NOISE_CORRELATION_S = 1.0
-"""Correlation time of the smooth part of the tracking noise."""
-NOISE_SMOOTH_SHARE = 0.7
-"""Share of the tracking-noise variance that is smooth; the rest is frame-to-frame jitter."""
 
 RECORDING_START_MS = {
     "us101": (1118846979700, 1118847879700, 1118848779700),
@@ -88,27 +92,44 @@ NO_HEADWAY_TIME_S = 9999.99
 def find_sumo_binary(name: str) -> str:
     """Path of the SUMO tool ``name`` (``sumo``, ``netconvert``).
 
-    Looked up next to the running interpreter (the virtualenv's ``bin``), then on ``PATH``,
-    then in the ``eclipse-sumo`` package (``sumo.SUMO_HOME/bin``).
+    The binary of the ``eclipse-sumo`` package (``sumo.SUMO_HOME/bin``; importing the package
+    sets ``SUMO_HOME`` for the children) comes first: the ``sumo`` script it installs beside
+    the interpreter is a Python wrapper that runs the binary as *its* child, which would
+    outlive a killed stage (the death signal of :func:`die_with_parent` reaches only the direct
+    child). Then the interpreter's ``bin``, then ``PATH``.
     """
     import sys
 
+    try:
+        import sumo  # eclipse-sumo
+
+        candidate = Path(sumo.SUMO_HOME) / "bin" / name
+        if candidate.is_file() and os.access(candidate, os.X_OK):
+            return str(candidate)
+    except ImportError:
+        pass
     beside = Path(sys.executable).parent / name
     if beside.is_file() and os.access(beside, os.X_OK):
         return str(beside)
     found = shutil.which(name)
     if found:
         return found
-    try:
-        import sumo  # eclipse-sumo
-
-        candidate = Path(sumo.SUMO_HOME) / "bin" / name
-        if candidate.is_file():
-            return str(candidate)
-    except ImportError:
-        pass
     raise LaneintentError(f"SUMO tool '{name}' not found: install eclipse-sumo "
                           "(pip install eclipse-sumo)")
+
+
+def die_with_parent() -> None:
+    """In a SUMO child before ``exec``: ask Linux to SIGKILL it when the stage dies.
+
+    A ``finally`` cannot run when the stage is SIGKILLed, so without this the SUMO runs would
+    go on writing into a staging directory nobody will read. A no-op off Linux.
+    """
+    try:
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+    except OSError:
+        return
+    pr_set_pdeathsig = 1
+    libc.prctl(pr_set_pdeathsig, signal.SIGKILL, 0, 0, 0)
 
 
 def recording_seeds(seed: int, site: str, index: int) -> tuple[int, int]:
@@ -259,7 +280,8 @@ def simulate_ngsim_rows(site: str, config: SimConfig, *, seed: int,
                               for r in runs) < slots:
             run = pending.pop(0)
             with run.log.open("wb") as log:
-                run.process = subprocess.Popen(run.cmd, stdout=log, stderr=subprocess.STDOUT)
+                run.process = subprocess.Popen(run.cmd, stdout=log, stderr=subprocess.STDOUT,
+                                               preexec_fn=die_with_parent)
 
     try:
         launch()
@@ -325,30 +347,6 @@ def _through_ngsim_path(rows: pd.DataFrame, site: str, recording: str, workdir: 
                                valid_lanes=geometry.lane_ids)
     path.unlink(missing_ok=True)
     return table, dict(repairs)
-
-
-def tracking_noise(track_start: np.ndarray, n_rows: int, std: float,
-                   rng: np.random.Generator) -> np.ndarray:
-    """Per-row tracking noise, shape ``(n_rows,)``, independent per track.
-
-    ``track_start`` holds the first row of each track (rows sorted by track, then frame).
-    Smooth part: stationary AR(1) with correlation time :data:`NOISE_CORRELATION_S` and
-    variance ``NOISE_SMOOTH_SHARE * std**2``; jitter: white noise with the rest.
-    """
-    if std <= 0 or n_rows == 0:
-        return np.zeros(n_rows)
-    lengths = np.diff(np.append(track_start, n_rows))
-    width = int(lengths.max())
-    a = float(np.exp(-STEP_S / NOISE_CORRELATION_S))
-    b = float(np.sqrt(1.0 - a * a))
-    white = rng.standard_normal((len(lengths), width))
-    initial = rng.standard_normal((len(lengths), 1))
-    smooth = lfilter([b], [1.0, -a], white, axis=1, zi=a * initial)[0]
-    jitter = rng.standard_normal((len(lengths), width))
-    padded = (np.sqrt(NOISE_SMOOTH_SHARE) * smooth
-              + np.sqrt(1.0 - NOISE_SMOOTH_SHARE) * jitter) * std
-    mask = np.arange(width)[None, :] < lengths[:, None]
-    return padded[mask]
 
 
 def lane_ids_from_position(local_x: np.ndarray, local_y: np.ndarray,
@@ -440,17 +438,25 @@ def fcd_to_ngsim(fcd: pd.DataFrame, geometry: SiteGeometry, config: SimConfig, *
     n = len(vehicle)
     track_start = np.flatnonzero(np.r_[True, vehicle[1:] != vehicle[:-1]]) if n else np.zeros(
         0, dtype=np.int64)
+    true_x, true_y = local_x, local_y
     if config.tracking_noise and n:
         rng = np.random.default_rng(noise_seed)
-        local_x = local_x + tracking_noise(track_start, n, config.noise_lateral_m, rng)
-        local_y = local_y + tracking_noise(track_start, n, config.noise_longitudinal_m, rng)
+        shape = {"correlation_s": config.noise_correlation_s,
+                 "jitter_std": config.noise_jitter_m,
+                 "amplitude_spread": config.noise_amplitude_spread}
+        local_x = local_x + tracking_noise(track_start, n, config.noise_lateral_m, rng, **shape)
+        local_y = local_y + tracking_noise(track_start, n, config.noise_longitudinal_m, rng,
+                                           **shape)
     # Positions are rounded as written (1/1000 ft) before anything is derived from them, so
     # that the lane ids equal the border rule applied to the Local_X that is read back.
     local_x_ft = np.round(local_x / FEET, 3)
     local_y_ft = np.round(local_y / FEET, 3)
     local_x = local_x_ft * FEET
     local_y = local_y_ft * FEET
-    lane = lane_ids_from_position(local_x, local_y, geometry)
+    if config.noise_moves_lanes or not config.tracking_noise:
+        lane = lane_ids_from_position(local_x, local_y, geometry)
+    else:
+        lane = lane_ids_from_position(true_x, true_y, geometry)
 
     sizes = {vtype_id(code, k): (code, length, width)
              for code, spec in VEHICLE_CLASSES.items()
