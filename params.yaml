@@ -113,6 +113,10 @@ mcbe:
     kind: linear_primal       # linear_primal (fast, paper scale) | svc_linear (the authors' libsvm SVC)
     C: 1.0
     calibration_cv: 5
+  per_learner:                # encoder_placement: per_learner (one autoencoder per member)
+    warm_start: true          # fine-tune the shared train_ae autoencoder on each bag (false: from scratch, as the authors)
+    epochs: 1                 # fine-tuning epochs per member
+    max_windows: 3000         # windows of the bag each member's autoencoder trains on (0 = all)
 
 evaluate:
   critical_ttlc_s: 1.5        # an LC predicted as LK is a (critical) FN only up to this TTLC

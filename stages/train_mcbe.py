@@ -14,7 +14,7 @@ import numpy as np
 import typer
 
 from laneintent.artifacts import write_json
-from laneintent.artifacts_models import save_ensemble
+from laneintent.artifacts_models import AUTOENCODER_FILE, save_ensemble
 from laneintent.config import AETrainConfig, BaseConfig, MCBEConfig, PreprocessConfig
 from laneintent.labels import CLASS_NAMES
 from laneintent.modelling import fit_ensemble, load_shared_encoder, load_window_set
@@ -43,7 +43,9 @@ def main(
         preprocess = section(all_params, PreprocessConfig, "preprocess")
         train = load_window_set(window_files(windows, base.sites), "train")
         encoder = load_shared_encoder(ae, config, ae_config)
-        ensemble = fit_ensemble(train, config, ae_config, encoder, base.seed)
+        warm_start = (ae / AUTOENCODER_FILE if config.encoder_placement == "per_learner"
+                      and config.per_learner.warm_start else None)
+        ensemble = fit_ensemble(train, config, ae_config, encoder, base.seed, warm_start)
         save_ensemble(out, ensemble)
         write_manifest(out, mcbe=config, train_ae=ae_config, preprocess=preprocess,
                        sites=base.sites)

@@ -181,3 +181,69 @@ def test_shared_placement_fits_the_ensemble_on_encodings() -> None:
     np.testing.assert_array_equal(predictor.predict_proba(X),
                                   ensemble.predict_proba(encoder.transform(X)))
     assert ensemble.n_features_in_ == 5 + S
+
+
+def _checkpoint(tmp_path, sequences: np.ndarray):
+    from laneintent.artifacts_models import save_autoencoder
+
+    model, scaler, history = fit_autoencoder(sequences, ARCHITECTURE, TRAINING, seed=1,
+                                             progress=False)
+    path = tmp_path / "autoencoder.safetensors"
+    save_autoencoder(path, model, scaler, history)
+    return path, model, scaler
+
+
+def test_initial_checkpoint_fine_tunes_the_shared_autoencoder(tmp_path) -> None:
+    sequences, _, _ = _windows(90)
+    path, model, scaler = _checkpoint(tmp_path, sequences)
+    bag = sequences[:40] + 0.5  # other statistics than the checkpoint's training windows
+    # A vanishing learning rate: the fine-tuned encoder is the checkpoint's, scale included.
+    frozen = TrainingConfig(epochs=1, batch_size=16, learning_rate=1e-12, device="cpu")
+    tuned = SequenceEncoder(ARCHITECTURE, frozen, initial_checkpoint=str(path),
+                            random_state=3).fit(bag)
+    np.testing.assert_array_equal(tuned.scaler_.mean, scaler.mean)
+    for name, tensor in model.encoder.state_dict().items():
+        torch.testing.assert_close(tuned.encoder_.state_dict()[name], tensor, rtol=0,
+                                   atol=1e-6)
+    fresh = SequenceEncoder(ARCHITECTURE, frozen, random_state=3).fit(bag)
+    assert not np.allclose(fresh.scaler_.mean, scaler.mean)
+    # A real learning rate moves the weights away from the checkpoint.
+    moved = SequenceEncoder(ARCHITECTURE, TRAINING, initial_checkpoint=str(path),
+                            random_state=3).fit(bag)
+    assert not torch.allclose(moved.encoder_.lstm.weight_ih_l0, model.encoder.lstm.weight_ih_l0)
+
+
+def test_max_windows_trains_on_a_seeded_subset() -> None:
+    sequences, _, _ = _windows(90)
+    subset = SequenceEncoder(ARCHITECTURE, TRAINING, max_windows=30, random_state=5)
+    subset.fit(sequences)
+    again = SequenceEncoder(ARCHITECTURE, TRAINING, max_windows=30, random_state=5)
+    again.fit(sequences)
+    full = SequenceEncoder(ARCHITECTURE, TRAINING, random_state=5).fit(sequences)
+    # The scaler is fitted on the windows trained on: 30 of them, not all 90.
+    np.testing.assert_array_equal(subset.scaler_.mean, again.scaler_.mean)
+    assert not np.allclose(subset.scaler_.mean, full.scaler_.mean)
+    chosen = np.sort(np.random.default_rng(5).choice(90, size=30, replace=False))
+    np.testing.assert_allclose(subset.scaler_.mean,
+                               sequences[chosen].reshape(-1, F).mean(axis=0), rtol=1e-5,
+                               atol=1e-6)
+
+
+def test_make_mcbe_per_learner_warm_start_wires_the_checkpoint(tmp_path) -> None:
+    from laneintent.config import AETrainConfig, MCBEConfig, PerLearnerConfig
+    from laneintent.ensemble import make_mcbe
+
+    config = MCBEConfig(encoder_placement="per_learner", n_estimators=2,
+                        per_learner=PerLearnerConfig(warm_start=True, epochs=1,
+                                                     max_windows=50))
+    ae = AETrainConfig(model=ARCHITECTURE, training=TRAINING)
+    with pytest.raises(ValueError, match="checkpoint"):
+        make_mcbe(config, ae)
+    ensemble = make_mcbe(config, ae, warm_start=str(tmp_path / "ae.safetensors"))
+    encoder = ensemble.estimator.named_steps["encoder"]
+    assert encoder.initial_checkpoint == str(tmp_path / "ae.safetensors")
+    assert encoder.training.epochs == 1 and encoder.max_windows == 50
+    cold = make_mcbe(MCBEConfig(encoder_placement="per_learner",
+                                per_learner=PerLearnerConfig(warm_start=False)), ae)
+    cold_encoder = cold.estimator.named_steps["encoder"]
+    assert cold_encoder.initial_checkpoint is None and cold_encoder.training.epochs == 3

@@ -14,7 +14,13 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.utils.estimator_checks import parametrize_with_checks
 from threadpoolctl import threadpool_limits
 
-from laneintent.config import AETrainConfig, AutoencoderConfig, MCBEConfig, TrainingConfig
+from laneintent.config import (
+    AETrainConfig,
+    AutoencoderConfig,
+    MCBEConfig,
+    PerLearnerConfig,
+    TrainingConfig,
+)
 from laneintent.ensemble import MultiClassBalancingEnsemble, balanced_bag_size, make_mcbe
 from laneintent.svm import CalibratedSVM, make_svm
 
@@ -224,12 +230,15 @@ def test_make_mcbe_builds_both_placements() -> None:
     assert isinstance(shared.estimator, CalibratedSVM)
     assert (shared.n_estimators, shared.n_jobs, shared.random_state) == (3, 2, 4)
     ae = AETrainConfig(AutoencoderConfig(embedding=16), TrainingConfig(epochs=2))
-    per_learner = make_mcbe(MCBEConfig(encoder_placement="per_learner"), ae)
+    per_learner = make_mcbe(MCBEConfig(encoder_placement="per_learner"), ae,
+                            warm_start="models/ae/autoencoder.safetensors")
     assert isinstance(per_learner.estimator, Pipeline)
     encoder = per_learner.estimator.named_steps["encoder"]
     assert encoder.autoencoder.embedding == 16 and encoder.n_static == 7
+    assert encoder.initial_checkpoint == "models/ae/autoencoder.safetensors"
     without_static = make_mcbe(MCBEConfig(encoder_placement="per_learner",
-                                          static_features=False), ae)
+                                          static_features=False,
+                                          per_learner=PerLearnerConfig(warm_start=False)), ae)
     assert without_static.estimator.named_steps["encoder"].n_static == 0
     with pytest.raises(ValueError, match="needs the autoencoder"):
         make_mcbe(MCBEConfig(encoder_placement="per_learner"))

@@ -6,11 +6,15 @@ import json
 import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 
 from laneintent import __version__
 from laneintent.errors import LaneintentError
+
+if TYPE_CHECKING:
+    from laneintent.claims import Run
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="Lane-change intention prediction on highways (LCL / LK / LCR).")
@@ -92,3 +96,165 @@ def _predict_vehicles(predictor, trajectories: Path, geometry: Path | None,
     columns.update({f"p_{name}": proba[:, code].tolist()
                     for code, name in enumerate(CLASS_NAMES)})
     return pa.table(columns)
+
+
+@app.command()
+def claims(
+    exp_json: Path | None = typer.Option(
+        None, "--exp-json", help="Saved `dvc exp show --json` output (default: run it here)."),
+    metrics_dir: Path | None = typer.Option(
+        None, "--metrics-dir", help="One subdirectory per run, each with evaluate.json, "
+        "imbalance.json, generalize.json and params.yaml."),
+    out_json: Path = typer.Option(Path("metrics/claims.json"), "--out-json",
+                                  help="Where to write the claims as JSON."),
+    out_md: Path = typer.Option(Path("metrics/claims.md"), "--out-md",
+                                help="Where to write the claims table (Markdown)."),
+) -> None:
+    """The paper's claims across seeds: per-seed values, mean, 95 % t interval and verdict.
+
+    Reads every finished DVC experiment (run a grid with `dvc exp run --queue -S
+    'base.seed=0,1,2,3,4'` and `dvc queue start`), or the run directories of
+    --metrics-dir; keeps the newest complete run of each seed.
+    """
+    from laneintent import claims as paper_claims
+    from laneintent.artifacts import write_json, write_text
+
+    try:
+        if exp_json is not None and metrics_dir is not None:
+            raise LaneintentError("give at most one of --exp-json or --metrics-dir")
+        if metrics_dir is not None:
+            runs, notes = _claims_runs_from_dir(metrics_dir), []
+        else:
+            document, source = _exp_show_document(exp_json)
+            runs, notes = paper_claims.runs_from_exp_show(document, source=source)
+            runs = [_full_metrics(run, notes) for run in runs]
+        # Explicit run directories must all be complete; a DVC listing holds old commits and
+        # unfinished experiments, which are skipped with a note instead.
+        selection = paper_claims.select_runs(runs, strict=metrics_dir is not None, notes=notes)
+        result = paper_claims.compute_claims(selection)
+        write_json(result, out_json)
+        write_text(paper_claims.render_markdown(result), out_md)
+        typer.echo(f"{result['n_seeds']} seed(s) {selection.seeds} → {out_json}, {out_md}",
+                   err=True)
+    except LaneintentError as exc:
+        _fail(exc)
+
+
+def _read_json_file(path: Path) -> object:
+    from laneintent.errors import DataError
+
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise DataError("file not found", path=path) from None
+    except OSError as exc:
+        raise DataError(f"cannot read: {exc.strerror}", path=path) from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise DataError(f"not valid JSON: {exc.msg}", path=path, row=exc.lineno) from None
+
+
+def _claims_runs_from_dir(root: Path) -> list[Run]:
+    from datetime import datetime
+
+    import yaml
+
+    from laneintent import claims as paper_claims
+    from laneintent.errors import DataError
+
+    if not root.is_dir():
+        raise DataError("not a directory", path=root)
+    run_dirs = sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith("."))
+    if not run_dirs:
+        raise DataError("no run subdirectories (one per run, each with evaluate.json, "
+                        "imbalance.json, generalize.json, params.yaml)", path=root)
+    runs = []
+    for run_dir in run_dirs:
+        params_path = run_dir / "params.yaml"
+        try:
+            params = yaml.safe_load(params_path.read_text())
+        except FileNotFoundError:
+            raise DataError("file not found", path=params_path) from None
+        except yaml.YAMLError as exc:
+            raise DataError(f"not valid YAML: {str(exc).splitlines()[0]}",
+                            path=params_path) from None
+        paths = {name: run_dir / f"{name}.json" for name in paper_claims.CLAIM_FILES}
+        metrics = {name: _read_json_file(path) for name, path in paths.items()}
+        # The evaluate file's time stands in for the run's time when two share a seed.
+        stamp = datetime.fromtimestamp(paths["evaluate"].stat().st_mtime)
+        runs.append(paper_claims.run_from_files(
+            str(run_dir), params, metrics, {n: str(p) for n, p in paths.items()},
+            params_path=str(params_path), timestamp=stamp))
+    return runs
+
+
+def _exp_show_document(exp_json: Path | None) -> tuple[object, str]:
+    import shutil
+    import subprocess
+
+    from laneintent.errors import DataError
+
+    if exp_json is not None:
+        return _read_json_file(exp_json), str(exp_json)
+    dvc = shutil.which("dvc")
+    command = [dvc] if dvc else [sys.executable, "-m", "dvc"]
+    try:
+        proc = subprocess.run([*command, "exp", "show", "--json"], capture_output=True,
+                              text=True, check=False)
+    except OSError as exc:
+        raise LaneintentError(f"cannot run dvc exp show --json: {exc}") from None
+    if proc.returncode != 0:
+        lines = [line for line in proc.stderr.splitlines() if line.strip()]
+        raise LaneintentError(f"dvc exp show --json failed (exit {proc.returncode})"
+                              + (f": {lines[-1].strip()}" if lines else ""))
+    source = "dvc exp show --json output"
+    try:
+        return json.loads(proc.stdout), source
+    except json.JSONDecodeError as exc:
+        raise DataError(f"not valid JSON: {exc.msg}", path=source, row=exc.lineno) from None
+
+
+def _read_rev_json(rev: str, path: str) -> tuple[object, str | None]:
+    """``(parsed file, None)`` or ``(None, why not)`` for ``path`` at Git ``rev``."""
+    import subprocess
+
+    if rev == "workspace":
+        try:
+            return json.loads(Path(path).read_text()), None
+        except OSError as exc:
+            return None, exc.strerror or str(exc)
+        except json.JSONDecodeError as exc:
+            return None, f"not valid JSON: {exc.msg}"
+    try:
+        # "./" makes Git resolve the path from here, like DVC's paths (from the DVC root).
+        proc = subprocess.run(["git", "show", f"{rev}:./{path}"], capture_output=True,
+                              text=True, check=False)
+    except OSError as exc:
+        return None, f"cannot run git: {exc}"
+    if proc.returncode != 0:
+        return None, (proc.stderr.strip().splitlines() or ["git show failed"])[-1]
+    try:
+        return json.loads(proc.stdout), None
+    except json.JSONDecodeError as exc:
+        return None, f"not valid JSON: {exc.msg}"
+
+
+def _full_metrics(run: Run, notes: list[str]) -> Run:
+    """``run`` with its metric files read in full: DVC's listing drops list-valued metrics."""
+    from datetime import datetime
+
+    full: dict[str, object] = {}
+    for name, path in run.paths.items():
+        data, problem = _read_rev_json(str(run.rev), path)
+        if problem is None:
+            full[name] = data
+        else:
+            notes.append(f"{path} of {run.label}: full file not readable ({problem}); "
+                         "dvc exp show alone lacks its lists (by_members, detection curves)")
+    stamp = None
+    if run.rev == "workspace" and "evaluate" in full:
+        # The workspace has no commit time: its file's time ranks it among the experiments of
+        # the same seed.
+        stamp = datetime.fromtimestamp(Path(run.paths["evaluate"]).stat().st_mtime)
+    return run.with_metrics(full, timestamp=stamp)

@@ -362,6 +362,21 @@ class SVMConfig:
 
 
 @dataclass(frozen=True)
+class PerLearnerConfig:
+    """How each member's autoencoder is trained with ``encoder_placement: per_learner``.
+
+    ``warm_start``: start from the shared ``train_ae`` autoencoder (weights and z-score
+    statistics) and fine-tune it on the member's bag for ``epochs`` epochs; ``false`` trains
+    each from random weights with the ``train_ae`` settings (the authors). ``max_windows``:
+    random subset of the bag each autoencoder trains on (0 = the whole bag).
+    """
+
+    warm_start: bool = True
+    epochs: int = field(default=1, metadata=_range(min=1, max=10000))
+    max_windows: int = field(default=3000, metadata=_range(min=0))
+
+
+@dataclass(frozen=True)
 class MCBEConfig:
     """``train_mcbe`` stage: the Multiclass Balancing Ensemble (paper §III-D, Algorithm 1).
 
@@ -370,7 +385,8 @@ class MCBEConfig:
     all training windows (``train_ae``), ``per_learner`` = each base learner trains its own
     autoencoder on its own bag (Algorithm 1 and the authors' code). ``static_features``: append
     the 7 one-hot static features to the encoding (AE-SVM★) or not (AE-SVM). Members train in
-    parallel on ``n_jobs`` processes (-1 = all cores).
+    parallel on ``n_jobs`` processes (-1 = all cores). ``per_learner``: how the members'
+    autoencoders are trained (:class:`PerLearnerConfig`).
     """
 
     n_estimators: int = field(default=5, metadata=_range(min=1, max=1000))
@@ -378,6 +394,7 @@ class MCBEConfig:
     static_features: bool = True
     n_jobs: int = field(default=1, metadata=_range(min=-1))
     svm: SVMConfig = field(default_factory=SVMConfig)
+    per_learner: PerLearnerConfig = field(default_factory=PerLearnerConfig)
 
 
 # ---------------------------------------------------------------------------------------------

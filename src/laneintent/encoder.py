@@ -91,6 +91,13 @@ class SequenceEncoder(TransformerMixin, BaseEstimator):
         Seeds weight initialisation, validation split and batch order.
     progress : bool, default=False
         Show the training progress bar.
+    initial_checkpoint : str or None, default=None
+        Path of an autoencoder checkpoint (``train_ae``'s ``autoencoder.safetensors``) to
+        fine-tune instead of training from random weights; its z-score statistics are kept.
+        The per-learner MCBE uses it so that each member adapts the shared encoding to its
+        own bag in a few epochs instead of learning one from scratch.
+    max_windows : int, default=0
+        Train on a random subset of at most this many windows of ``X`` (0 = all).
 
     Attributes
     ----------
@@ -114,12 +121,16 @@ class SequenceEncoder(TransformerMixin, BaseEstimator):
         n_static: int = 0,
         random_state: int | np.random.RandomState | None = None,
         progress: bool = False,
+        initial_checkpoint: str | None = None,
+        max_windows: int = 0,
     ) -> None:
         self.autoencoder = autoencoder
         self.training = training
         self.n_static = n_static
         self.random_state = random_state
         self.progress = progress
+        self.initial_checkpoint = initial_checkpoint
+        self.max_windows = max_windows
 
     # -- construction ---------------------------------------------------------------------
 
@@ -200,8 +211,20 @@ class SequenceEncoder(TransformerMixin, BaseEstimator):
         )
         config = self.autoencoder or AutoencoderConfig()
         training = self.training or TrainingConfig()
+        if self.max_windows and len(sequences) > self.max_windows:
+            chosen = np.sort(np.random.default_rng(seed).choice(
+                len(sequences), size=self.max_windows, replace=False))
+            sequences = sequences[chosen]
+            groups = None if groups is None else np.asarray(groups)[chosen]
+        initial = None
+        if self.initial_checkpoint is not None:
+            from laneintent.artifacts_models import load_autoencoder
+
+            model, scaler, _ = load_autoencoder(self.initial_checkpoint)
+            initial = (model, scaler)
         model, scaler, history = fit_autoencoder(
-            sequences, config, training, seed, groups=groups, progress=self.progress
+            sequences, config, training, seed, groups=groups, progress=self.progress,
+            initial=initial,
         )
         self._set_fitted(model.encoder, scaler, history)
         return self

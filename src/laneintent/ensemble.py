@@ -6,6 +6,7 @@ EasyEnsemble (Liu, Wu, Zhou 2009).
 
 from __future__ import annotations
 
+import dataclasses
 import numbers
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
@@ -291,6 +292,7 @@ def make_mcbe(
     autoencoder: AETrainConfig | None = None,
     *,
     random_state: int | None = None,
+    warm_start: str | None = None,
 ) -> MultiClassBalancingEnsemble:
     """The ensemble of a ``train_mcbe`` configuration, unfitted.
 
@@ -298,7 +300,10 @@ def make_mcbe(
     (``(N, E + S)``). ``per_learner``: members are ``Pipeline([encoder, svm])`` with an
     autoencoder from ``autoencoder`` (the ``train_ae`` section, required) and
     ``n_static = 7`` or 0 after ``config.static_features``; fit on
-    :func:`~laneintent.encoder.flatten_windows` rows.
+    :func:`~laneintent.encoder.flatten_windows` rows. With ``config.per_learner.warm_start``
+    each member's autoencoder fine-tunes the checkpoint ``warm_start`` (required then) for
+    ``config.per_learner.epochs`` epochs on at most ``config.per_learner.max_windows`` windows
+    of its bag.
     """
     from laneintent.svm import make_svm
 
@@ -313,10 +318,19 @@ def make_mcbe(
 
         from laneintent.encoder import SequenceEncoder
 
+        options = config.per_learner
+        training = autoencoder.training
+        if options.warm_start:
+            if warm_start is None:
+                raise ValueError("per_learner.warm_start needs the shared autoencoder's "
+                                 "checkpoint (warm_start=...)")
+            training = dataclasses.replace(training, epochs=options.epochs)
         encoder = SequenceEncoder(
             autoencoder.model,
-            autoencoder.training,
+            training,
             n_static=N_STATIC_FEATURES if config.static_features else 0,
+            initial_checkpoint=str(warm_start) if options.warm_start else None,
+            max_windows=options.max_windows,
         )
         estimator = Pipeline([("encoder", encoder), ("svm", svm)])
     return MultiClassBalancingEnsemble(

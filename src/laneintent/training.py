@@ -408,6 +408,7 @@ def fit_autoencoder(
     groups: np.ndarray | None = None,
     callback: EpochCallback | None = None,
     progress: bool = True,
+    initial: tuple[LSTMAutoencoder, ZScoreScaler] | None = None,
 ) -> tuple[LSTMAutoencoder, ZScoreScaler, TrainingHistory]:
     """Train an LSTM autoencoder to reconstruct z-scored windows (paper §III-C, §IV-A).
 
@@ -428,6 +429,11 @@ def fit_autoencoder(
         Per-epoch hook (DVCLive), see :data:`EpochCallback`.
     progress
         Show a progress bar.
+    initial
+        A trained autoencoder and its scaler to start from (fine-tuning): its weights
+        (copied) replace the random initialisation, and its z-score statistics are kept, so
+        the fine-tuned encoder reads windows on the same scale as the one it started from.
+        Its architecture must be ``model_config``.
 
     Returns
     -------
@@ -440,13 +446,18 @@ def fit_autoencoder(
     split_seed, init_seed, loop_seed = (
         int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(3)
     )
-    scaler = ZScoreScaler.fit(array)
+    if initial is not None and initial[0].config != model_config:
+        raise ValueError("the initial autoencoder's architecture differs from model_config")
+    scaler = ZScoreScaler.fit(array) if initial is None else initial[1]
     scaled = scaler.transform(array)
     train_index, val_index = split_validation(
         len(scaled), training_config.validation_fraction, split_seed, groups
     )
-    with seeded_torch(init_seed, torch.device("cpu")):
-        model = LSTMAutoencoder(model_config)
+    if initial is None:
+        with seeded_torch(init_seed, torch.device("cpu")):
+            model = LSTMAutoencoder(model_config)
+    else:
+        model = copy.deepcopy(initial[0]).cpu()
     train_x = scaled[train_index]
     val_x = scaled[val_index] if len(val_index) else None
     history = train_model(
