@@ -252,3 +252,17 @@ def test_make_mcbe_builds_both_placements() -> None:
                                                       n_estimators=2, random_state=0)])
 def test_scikit_learn_conformance(estimator, check) -> None:  # type: ignore[no-untyped-def]
     check(estimator)
+
+
+def test_predict_proba_of_the_first_k_members_divides_by_k() -> None:
+    # Generic path (non-linear members): compare with the members' own probabilities.
+    rng = np.random.default_rng(0)
+    X = rng.standard_normal((120, 4))
+    y = rng.choice(3, size=120, p=[0.2, 0.6, 0.2])
+    model = MultiClassBalancingEnsemble(LogisticRegression(), n_estimators=4,
+                                        random_state=1).fit(X, y)
+    own = np.stack([member.predict_proba(X) for member in model.estimators_])
+    for k in (1, 2, 3, 4):
+        np.testing.assert_allclose(model.predict_proba(X, n_members=k),
+                                   own[:k].sum(axis=0) / k, rtol=1e-12)
+    np.testing.assert_allclose(model.predict_proba(X, n_members=2).sum(axis=1), 1.0)

@@ -41,3 +41,16 @@ def test_same_seed_same_result_and_member_choice_follows_seed() -> None:
     assert a["calibration"]["member"]["index"] == a["detection"]["member_index"]
     expected = int(np.random.default_rng(3).integers(proba.shape[0]))
     assert a["calibration"]["member"]["index"] == expected
+
+
+def test_soft_voting_is_the_arithmetic_mean_not_a_product_of_probabilities() -> None:
+    # Member 0 is sure of LCL, member 1 splits LK/LCR and almost rules LCL out. The mean
+    # vote is LCL (0.45 vs 0.275); a vote on summed log-probabilities would say LK.
+    members = np.array([[[0.9, 0.05, 0.05]], [[0.0001, 0.4999, 0.5]]])
+    np.testing.assert_allclose(ensemble_proba(members), [[0.45005, 0.27495, 0.275]])
+    assert ensemble_proba(members).argmax(axis=1).tolist() == [0]
+    assert ensemble_proba(members, 1).tolist() == [[0.9, 0.05, 0.05]]
+    result = evaluate_members(np.array([0]), members, np.array([1.0]), np.array(["v"]),
+                              EvaluateConfig(bootstrap_resamples=20), seed=0)
+    assert result["confusion"] == [[1, 0, 0], [0, 0, 0], [0, 0, 0]]
+    assert [row["multiclass"]["accuracy"] for row in result["by_members"]] == [1.0, 1.0]

@@ -114,3 +114,16 @@ def test_bootstrap_is_deterministic_for_a_seed_and_brackets_the_estimate() -> No
     assert a != c
     assert a["low"] < correct.mean() < a["high"]
     assert a["high"] - a["low"] < 0.2
+
+
+def test_bootstrap_resamples_whole_vehicles_not_windows() -> None:
+    # Vehicle a: 100 windows all right; vehicle b: 100 all wrong. Drawing two vehicles gives
+    # accuracy 0, 0.5 or 1 (a quarter of the resamples each end), so the 95 % interval spans
+    # [0, 1]; resampling windows would give about 0.5 +- 0.07.
+    from laneintent.metrics import bootstrap_interval
+
+    correct = np.r_[np.ones(100), np.zeros(100)]
+    groups = np.array(["a"] * 100 + ["b"] * 100)
+    interval = bootstrap_interval(lambda w: float(np.sum(w * correct) / np.sum(w)), groups,
+                                  n_resamples=400, seed=2)
+    assert interval["low"] == 0.0 and interval["high"] == 1.0
