@@ -16,23 +16,17 @@ from pathlib import Path
 
 import typer
 
-from laneintent.artifacts import atomic_directory, write_json, write_parquet
+from laneintent.artifacts import atomic_directory, split_timings, write_json, write_parquet
 from laneintent.config import BaseConfig, DownloadConfig
 from laneintent.errors import ConfigError
 from laneintent.sites import SiteGeometry, ngsim_geometry, sim_geometry
 from laneintent.sources import Recording
+from laneintent.sources.ngsim_format import REPAIR_KEYS
 from laneintent.stats import trajectory_figures
 from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
 
 app = typer.Typer(add_completion=False, help=__doc__)
 
-REPAIR_COUNTS = ("duplicate_rows_dropped", "header_lines_skipped", "other_location_rows_dropped",
-                 "single_row_tracks_dropped", "frame_gaps", "frames_missing_in_gaps")
-"""Repairs of the NGSIM normaliser and portal reader (:mod:`laneintent.sources.ngsim_format`),
-summed per site; a recording lists only those that happened, the totals list all."""
-
-TIMINGS = frozenset({"sim_wall_s", "sumo_wall_s"})
-"""Source figures that are wall-clock times: kept out of the tracked metrics."""
 
 
 def recordings_for(site: str, config: DownloadConfig, seed: int,
@@ -55,7 +49,7 @@ def site_totals(per_recording: dict[str, dict[str, float]]) -> dict[str, float]:
     """Sums over a site's recordings; lane changes per vehicle and the row-weighted mean speed
     over all of them."""
     summed = ["rows", "vehicles", "lane_changes_left", "lane_changes_right",
-              *REPAIR_COUNTS]
+              *REPAIR_KEYS]
     total = {key: sum(r.get(key, 0) for r in per_recording.values()) for key in summed}
     changes = total["lane_changes_left"] + total["lane_changes_right"]
     total["lane_changes_per_vehicle"] = round(changes / total["vehicles"], 4) if total[
@@ -93,9 +87,8 @@ def main(
                 for rec in recordings:
                     write_parquet(rec.table, site_dir / f"{rec.recording}.parquet")
                     figures = trajectory_figures(rec.table, geometry)
-                    source_figures = {k: v for k, v in rec.figures.items() if k not in TIMINGS}
-                    site_timings["recordings"][rec.recording] = {  # type: ignore[index]
-                        k: v for k, v in rec.figures.items() if k in TIMINGS}
+                    source_figures, clock = split_timings(dict(rec.figures))
+                    site_timings["recordings"][rec.recording] = clock  # type: ignore[index]
                     per_recording[rec.recording] = {**figures, **dict(rec.repairs),
                                                     **source_figures}
                     typer.echo(f"{site}/{rec.recording}: {figures['rows']} rows, "

@@ -31,7 +31,7 @@ from laneintent.config import (
     TransferConfig,
 )
 from laneintent.errors import DataError
-from laneintent.fidelity import fidelity_report
+from laneintent.fidelity import fidelity_report, window_measures
 from laneintent.modelling import load_shared_encoder, load_window_set, member_probabilities
 from laneintent.plots import (
     transfer_detection_rows,
@@ -152,16 +152,17 @@ def main(
             "simulated": simulated_lane_changes_per_vehicle(raw / REFERENCE_SITE),
             "real": trajectory_figures(sample.table, geometry)["lane_changes_per_vehicle"],
         }
-        report = fidelity_report(simulated_windows, real_windows, preprocess.synthetic_ahead_m,
-                                 per_vehicle)
+        simulated_measures = window_measures(simulated_windows, preprocess.synthetic_ahead_m)
+        real_measures = window_measures(real_windows, preprocess.synthetic_ahead_m)
+        report = fidelity_report(simulated_measures, real_measures, per_vehicle)
         rows = transfer_detection_rows(simulated_result["detection"],
                                        clean["balanced"]["detection"],
                                        scored["noisy"]["balanced"]["detection"])
         write_transfer_data(rows, plots / "transfer_detection.csv")
         write_transfer_figure(rows, plots / "transfer_lc_probability_vs_ttlc.png",
                               "Simulated test set vs real US-101")
-        write_fidelity_figure(simulated_windows, real_windows, preprocess.synthetic_ahead_m,
-                              plots / "fidelity.png", "Simulated US-101 vs real US-101 sample")
+        write_fidelity_figure(simulated_measures, real_measures, plots / "fidelity.png",
+                              "Simulated US-101 vs real US-101 sample")
         write_json(report, fidelity)
         write_json(result, metrics)
         real = result["summary"]["real"]

@@ -56,7 +56,7 @@ def test_compare_quantiles_ratios_and_distances() -> None:
 
 
 def test_fidelity_report_carries_lane_change_rates() -> None:
-    w = _windows()
-    report = fidelity_report(w, w, 100.0, {"simulated": 0.2, "real": 0.12})
+    measures = window_measures(_windows(), 100.0)
+    report = fidelity_report(measures, measures, {"simulated": 0.2, "real": 0.12})
     assert report["lane_changes_per_vehicle"] == {"simulated": 0.2, "real": 0.12}
     assert report["measures"]["speed"]["wasserstein"] == 0.0

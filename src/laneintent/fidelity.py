@@ -111,11 +111,11 @@ def compare(simulated: Mapping[str, np.ndarray], real: Mapping[str, np.ndarray]
     return result
 
 
-def fidelity_report(simulated: WindowSet, real: WindowSet, synthetic_ahead_m: float,
+def fidelity_report(simulated: Mapping[str, np.ndarray], real: Mapping[str, np.ndarray],
                     lane_changes_per_vehicle: Mapping[str, float]) -> dict[str, object]:
-    """``metrics/fidelity.json``: every measure compared, plus lane changes per vehicle."""
+    """``metrics/fidelity.json`` from both sides' :func:`window_measures`: every measure
+    compared, plus lane changes per vehicle."""
     return {
-        "measures": compare(window_measures(simulated, synthetic_ahead_m),
-                            window_measures(real, synthetic_ahead_m)),
+        "measures": compare(simulated, real),
         "lane_changes_per_vehicle": dict(lane_changes_per_vehicle),
     }

@@ -12,17 +12,13 @@ from __future__ import annotations
 
 import csv
 import io
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from laneintent.artifacts import atomic_path, write_text
 from laneintent.metrics import CLASS_NAMES
-
-if TYPE_CHECKING:
-    from laneintent.modelling import WindowSet
 
 
 def _csv(rows: list[dict[str, object]]) -> str:
@@ -171,18 +167,16 @@ def write_figures(result: dict, out_dir: Path, title: str) -> list[Path]:
     return paths
 
 
-def write_fidelity_figure(simulated: WindowSet, real: WindowSet, synthetic_ahead_m: float,
+def write_fidelity_figure(sim: Mapping[str, np.ndarray], ref: Mapping[str, np.ndarray],
                           path: Path, title: str) -> Path:
-    """Overlay of the simulated and real distributions (PNG)."""
+    """Overlay of the simulated and real distributions (PNG), from both sides'
+    :func:`laneintent.fidelity.window_measures`."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from laneintent.fidelity import TTLC_BINS_S, bin_name, window_measures
-
-    sim = window_measures(simulated, synthetic_ahead_m)
-    ref = window_measures(real, synthetic_ahead_m)
+    from laneintent.fidelity import TTLC_BINS_S, bin_name
     fig, axes = plt.subplots(2, 3, figsize=(13, 7))
     panels: Sequence[tuple[str, str, tuple[float, float]]] = (
         ("lk_abs_v_y", "lane keepers |v_y| (m/s)", (0.0, 1.0)),

@@ -133,6 +133,11 @@ _FILE_UNITS = {
 }
 """Units of the range-checked NGSIM columns, for messages (values are reported as in the file)."""
 
+REPAIR_KEYS = ("duplicate_rows_dropped", "header_lines_skipped", "other_location_rows_dropped",
+               "single_row_tracks_dropped", "frame_gaps", "frames_missing_in_gaps")
+"""Every repair count the loader reports (module docstring); a recording lists those that
+happened, the download stage's site totals list all."""
+
 REPAIRS_ATTR = "laneintent_repairs"
 """Key in a raw frame's :attr:`pandas.DataFrame.attrs` under which a reader counts what it
 repaired (``{"header_lines_skipped": 1}``); :func:`normalise` adds it to its ``repairs``."""

@@ -56,7 +56,7 @@ import pyarrow.parquet as pq
 
 from laneintent.config import SimConfig
 from laneintent.errors import LaneintentError
-from laneintent.noise import tracking_noise
+from laneintent.noise import track_starts, tracking_noise
 from laneintent.schema import FEET
 from laneintent.sites import RECORDINGS, SITES, SiteGeometry, sim_geometry
 from laneintent.sources import Recording
@@ -436,8 +436,7 @@ def fcd_to_ngsim(fcd: pd.DataFrame, geometry: SiteGeometry, config: SimConfig, *
     vtype = fcd["vehicle_type"].to_numpy().astype(str)[order]
 
     n = len(vehicle)
-    track_start = np.flatnonzero(np.r_[True, vehicle[1:] != vehicle[:-1]]) if n else np.zeros(
-        0, dtype=np.int64)
+    track_start = track_starts(vehicle)
     true_x, true_y = local_x, local_y
     if config.tracking_noise and n:
         rng = np.random.default_rng(noise_seed)
