@@ -16,7 +16,43 @@ stages:
     params:
       - base.seed
       - base.sites
-      - download
+      - download.source
+      - download.path
+      - download.sim.duration_s
+      - download.sim.warmup_s
+      - download.sim.demand_veh_per_h
+      - download.sim.bottleneck_speed_m_s
+      - download.sim.us101_ramp_share
+      - download.sim.us101_exit_share
+      - download.sim.i80_ramp_share
+      - download.sim.ramp_spread_share
+      - download.sim.main_spread_share
+      - download.sim.truck_share
+      - download.sim.motorcycle_share
+      - download.sim.lateral_resolution_m
+      - download.sim.lc_sigma
+      - download.sim.lc_speed_gain
+      - download.sim.lc_keep_right
+      - download.sim.lc_strategic
+      - download.sim.lc_cooperative
+      - download.sim.lc_sublane
+      - download.sim.lc_assertive
+      - download.sim.lc_impatience
+      - download.sim.lc_lane_discipline
+      - download.sim.lc_accel_lat_m_s2
+      - download.sim.max_speed_lat_m_s
+      - download.sim.action_step_s
+      - download.sim.upstream_m
+      - download.sim.downstream_m
+      - download.sim.tracking_noise
+      - download.sim.noise_lateral_m
+      - download.sim.noise_longitudinal_m
+      - download.sim.noise_correlation_s
+      - download.sim.noise_jitter_m
+      - download.sim.noise_amplitude_spread
+      - download.sim.noise_moves_lanes
+      - download.portal.base_url
+      - download.portal.dataset
     outs:
       - data/raw
     metrics:
@@ -35,12 +71,26 @@ stages:
       - src/laneintent/schema.py
       - src/laneintent/sites.py
       - src/laneintent/split.py
-      - src/laneintent/windows.py
+      - src/laneintent/windows
       - data/raw
     params:
       - base.seed
       - base.sites
-      - preprocess
+      - preprocess.history_frames
+      - preprocess.downsample
+      - preprocess.horizon_s
+      - preprocess.lk_ttlc_s
+      - preprocess.lc_stride_frames
+      - preprocess.lk_stride_frames
+      - preprocess.lk_keep
+      - preprocess.min_dwell_s
+      - preprocess.sv_range_m
+      - preprocess.synthetic_ahead_m
+      - preprocess.synthetic_behind_m
+      - preprocess.synthetic_beside_m
+      - preprocess.synthetic_lateral_lanes
+      - preprocess.smoothing
+      - preprocess.test_fraction
     outs:
       - data/windows
     metrics:
@@ -64,7 +114,6 @@ stages:
       - src/laneintent/labels.py
       - src/laneintent/lanechanges.py
       - src/laneintent/metrics.py
-      - src/laneintent/modelling.py
       - src/laneintent/models
       - src/laneintent/protocol.py
       - src/laneintent/schema.py
@@ -72,12 +121,24 @@ stages:
       - src/laneintent/split.py
       - src/laneintent/svm.py
       - src/laneintent/training.py
-      - src/laneintent/windows.py
+      - src/laneintent/windows
       - data/windows
     params:
       - base.seed
       - base.sites
-      - baselines
+      - baselines.lc_stride_frames
+      - baselines.vcnn
+      - baselines.sp_lstm
+      - baselines.sp_cnn
+      - baselines.training
+      - baselines.encoder
+      - baselines.encoder_training
+      - baselines.svm
+      - baselines.imbalance.encoder_windows
+      - baselines.imbalance.static_features
+      - baselines.imbalance.members
+      - baselines.imbalance.smote_neighbours
+      - baselines.threads
       - evaluate.critical_ttlc_s
       - evaluate.bootstrap_resamples
       - evaluate.bootstrap_level
@@ -110,7 +171,7 @@ stages:
       - src/laneintent/sites.py
       - src/laneintent/split.py
       - src/laneintent/training.py
-      - src/laneintent/windows.py
+      - src/laneintent/windows
       - data/windows
     params:
       - base.seed
@@ -146,15 +207,33 @@ stages:
       - src/laneintent/sites.py
       - src/laneintent/split.py
       - src/laneintent/training.py
-      - src/laneintent/windows.py
+      - src/laneintent/windows
       - data/windows
       - models/ae
     params:
       - base.seed
       - base.sites
-      - preprocess
+      - preprocess.history_frames
+      - preprocess.downsample
+      - preprocess.horizon_s
+      - preprocess.lk_ttlc_s
+      - preprocess.lc_stride_frames
+      - preprocess.lk_stride_frames
+      - preprocess.lk_keep
+      - preprocess.min_dwell_s
+      - preprocess.sv_range_m
+      - preprocess.synthetic_ahead_m
+      - preprocess.synthetic_behind_m
+      - preprocess.synthetic_beside_m
+      - preprocess.synthetic_lateral_lanes
+      - preprocess.smoothing
+      - preprocess.test_fraction
       - train_ae
-      - mcbe
+      - mcbe.n_estimators
+      - mcbe.encoder_placement
+      - mcbe.static_features
+      - mcbe.svm
+      - mcbe.per_learner
     outs:
       - models/mcbe
     metrics:
@@ -185,7 +264,7 @@ stages:
       - src/laneintent/sites.py
       - src/laneintent/split.py
       - src/laneintent/training.py
-      - src/laneintent/windows.py
+      - src/laneintent/windows
       - data/windows
       - models/ae
       - models/mcbe
@@ -193,7 +272,11 @@ stages:
       - base.seed
       - base.sites
       - train_ae
-      - mcbe
+      - mcbe.n_estimators
+      - mcbe.encoder_placement
+      - mcbe.static_features
+      - mcbe.svm
+      - mcbe.per_learner
       - evaluate
     outs:
       - metrics/plots/metrics_vs_members.png:
@@ -240,13 +323,17 @@ stages:
       - src/laneintent/sites.py
       - src/laneintent/split.py
       - src/laneintent/training.py
-      - src/laneintent/windows.py
+      - src/laneintent/windows
       - data/windows
     params:
       - base.seed
       - base.sites
       - train_ae
-      - mcbe
+      - mcbe.n_estimators
+      - mcbe.encoder_placement
+      - mcbe.static_features
+      - mcbe.svm
+      - mcbe.per_learner
       - evaluate
       - generalize
     metrics:
@@ -283,7 +370,7 @@ stages:
       - src/laneintent/svm.py
       - src/laneintent/training.py
       - src/laneintent/transfer.py
-      - src/laneintent/windows.py
+      - src/laneintent/windows
       - data/raw
       - data/windows
       - models/ae
@@ -292,9 +379,27 @@ stages:
     params:
       - base.seed
       - base.sites
-      - preprocess
+      - preprocess.history_frames
+      - preprocess.downsample
+      - preprocess.horizon_s
+      - preprocess.lk_ttlc_s
+      - preprocess.lc_stride_frames
+      - preprocess.lk_stride_frames
+      - preprocess.lk_keep
+      - preprocess.min_dwell_s
+      - preprocess.sv_range_m
+      - preprocess.synthetic_ahead_m
+      - preprocess.synthetic_behind_m
+      - preprocess.synthetic_beside_m
+      - preprocess.synthetic_lateral_lanes
+      - preprocess.smoothing
+      - preprocess.test_fraction
       - train_ae
-      - mcbe
+      - mcbe.n_estimators
+      - mcbe.encoder_placement
+      - mcbe.static_features
+      - mcbe.svm
+      - mcbe.per_learner
       - evaluate
       - transfer
     outs:

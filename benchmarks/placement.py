@@ -51,10 +51,10 @@ from laneintent.modelling import (
     balanced_test_set,
     fit_ensemble,
     load_shared_encoder,
-    load_window_set,
     member_probabilities,
     train_autoencoder,
 )
+from laneintent.windows.io import load_window_set
 
 ROOT = Path(__file__).resolve().parents[1]
 app = typer.Typer(add_completion=False, help=__doc__)

@@ -28,7 +28,8 @@ from threadpoolctl import threadpool_limits
 from laneintent.artifacts import write_json
 from laneintent.predictor import Predictor
 from laneintent.sites import SiteGeometry
-from laneintent.windows import buildable, read_trajectories, read_windows
+from laneintent.windows.features import buildable
+from laneintent.windows.io import read_trajectories, read_windows
 
 ROOT = Path(__file__).resolve().parents[1]
 app = typer.Typer(add_completion=False, help=__doc__)

@@ -30,8 +30,8 @@ from threadpoolctl import threadpool_limits
 from laneintent.artifacts import split_timings, write_json
 from laneintent.config import BaseConfig, BaselinesConfig, EvaluateConfig
 from laneintent.imbalance import run_imbalance
-from laneintent.modelling import load_window_set
 from laneintent.protocol import run_protocol
+from laneintent.windows.io import load_window_set
 from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
 from stages._models import window_files
 

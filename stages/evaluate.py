@@ -20,10 +20,10 @@ from laneintent.evaluation import ensemble_proba, evaluate_members, lane_change_
 from laneintent.modelling import (
     balanced_test_set,
     load_shared_encoder,
-    load_window_set,
     member_probabilities,
 )
 from laneintent.plots import write_figures, write_plot_data
+from laneintent.windows.io import load_window_set
 from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
 from stages._models import window_files
 

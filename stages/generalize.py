@@ -26,11 +26,11 @@ from laneintent.evaluation import bootstrap_summary, classification_summary, ens
 from laneintent.modelling import (
     balanced_test_set,
     fit_ensemble,
-    load_window_set,
     member_probabilities,
     shared_encoder,
     train_autoencoder,
 )
+from laneintent.windows.io import load_window_set
 from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
 from stages._models import window_files
 

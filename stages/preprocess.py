@@ -24,7 +24,8 @@ from laneintent.config import BaseConfig, PreprocessConfig
 from laneintent.errors import DataError
 from laneintent.labels import CLASS_NAMES
 from laneintent.sites import SiteGeometry
-from laneintent.windows import SKIP_REASONS, preprocess_site
+from laneintent.windows.extract import preprocess_site
+from laneintent.windows.labels import SKIP_REASONS
 from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
 
 app = typer.Typer(add_completion=False, help=__doc__)

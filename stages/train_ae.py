@@ -14,7 +14,8 @@ import typer
 
 from laneintent.artifacts_models import save_autoencoder
 from laneintent.config import AETrainConfig, BaseConfig
-from laneintent.modelling import load_window_set, train_autoencoder
+from laneintent.modelling import train_autoencoder
+from laneintent.windows.io import load_window_set
 from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
 from stages._models import AE_FILE, window_files
 

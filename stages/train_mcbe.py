@@ -17,8 +17,9 @@ from laneintent.artifacts import write_json
 from laneintent.artifacts_models import AUTOENCODER_FILE, save_ensemble
 from laneintent.config import AETrainConfig, BaseConfig, MCBEConfig, PreprocessConfig
 from laneintent.labels import CLASS_NAMES
-from laneintent.modelling import fit_ensemble, load_shared_encoder, load_window_set
+from laneintent.modelling import fit_ensemble, load_shared_encoder
 from laneintent.predictor import write_manifest
+from laneintent.windows.io import load_window_set
 from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
 from stages._models import window_files
 

@@ -32,7 +32,7 @@ from laneintent.config import (
 )
 from laneintent.errors import DataError
 from laneintent.fidelity import fidelity_report, window_measures
-from laneintent.modelling import load_shared_encoder, load_window_set, member_probabilities
+from laneintent.modelling import load_shared_encoder, member_probabilities
 from laneintent.plots import (
     transfer_detection_rows,
     write_fidelity_figure,
@@ -43,7 +43,7 @@ from laneintent.reference import REFERENCE_SITE, load_reference_sample, referenc
 from laneintent.sites import SiteGeometry
 from laneintent.stats import trajectory_figures
 from laneintent.transfer import reference_windows, score_windows, with_added_noise
-from laneintent.windows import read_trajectories
+from laneintent.windows.io import load_window_set, read_trajectories
 from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
 
 app = typer.Typer(add_completion=False, help=__doc__)

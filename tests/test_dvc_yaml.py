@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -10,25 +11,55 @@ from pathlib import Path
 import pytest
 import yaml
 
+from laneintent.config import performance_only_keys, result_keys
+
 ROOT = Path(__file__).resolve().parents[1]
 DVC = yaml.safe_load((ROOT / "dvc.yaml").read_text())
 PARAMS = yaml.safe_load((ROOT / "params.yaml").read_text())
 
 IMPORTS = """
-import importlib, json, os, sys
+import ast, importlib, json, os, sys
 importlib.import_module(sys.argv[1])
+
+
+def reexports_only(path):
+    # A docstring, imports and __all__: nothing of its own (its submodules are listed instead).
+    for node in ast.parse(open(path, encoding="utf-8").read()).body:
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            continue
+        if isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant):
+            continue
+        if isinstance(node, ast.Assign) and [getattr(t, "id", None) for t in node.targets] == [
+                "__all__"]:
+            continue
+        return False
+    return True
+
+
 files = set()
 for name, module in list(sys.modules.items()):
     path = getattr(module, "__file__", None)
     if path and (name.startswith("laneintent") or name.startswith("stages")):
-        if not path.endswith("__init__.py"):
+        # The top-level package files are not stage code; a subpackage's __init__ is, unless
+        # it only re-exports its submodules (e.g. laneintent.windows, laneintent.models).
+        if not path.endswith("__init__.py") or ("." in name and not reexports_only(path)):
             files.add(os.path.relpath(path))
 print(json.dumps(sorted(files)))
 """
 
 
 def _covered(path: str, deps: list[str]) -> bool:
+    """Whether ``path`` is a dep or lies in a dep directory (a package such as
+    ``src/laneintent/windows``)."""
     return any(path == dep or path.startswith(dep.rstrip("/") + "/") for dep in deps)
+
+
+def test_a_package_dependency_covers_its_modules_only() -> None:
+    deps = ["src/laneintent/windows"]
+    assert _covered("src/laneintent/windows/io.py", deps)
+    assert _covered("src/laneintent/windows/__init__.py", deps)
+    assert not _covered("src/laneintent/windows.py", deps)
+    assert not _covered("src/laneintent/windows_old/io.py", deps)
 
 
 @pytest.mark.parametrize("stage", sorted(DVC["stages"]))
@@ -57,3 +88,41 @@ def test_stage_deps_exist_and_params_are_real_keys(stage: str) -> None:
 def test_every_stage_module_is_a_dvc_stage() -> None:
     modules = {p.stem for p in (ROOT / "stages").glob("*.py") if not p.stem.startswith("_")}
     assert modules == set(DVC["stages"])
+
+
+def _listed_cover(listed: list[str], key: str) -> bool:
+    """Whether a DVC params entry in ``listed`` covers ``key`` (itself or a parent key)."""
+    return any(key == entry or key.startswith(entry + ".") for entry in listed)
+
+
+@pytest.mark.parametrize("stage", sorted(DVC["stages"]))
+def test_stage_params_leave_out_performance_only_keys(stage: str) -> None:
+    # Changing mcbe.n_jobs or preprocess.workers must rerun nothing.
+    listed = DVC["stages"][stage].get("params", [])
+    covered = [key for key in performance_only_keys() if _listed_cover(listed, key)]
+    assert covered == [], f"{stage}: performance-only keys listed as params: {covered}"
+
+
+@pytest.mark.parametrize("stage", sorted(DVC["stages"]))
+def test_stage_params_cover_every_result_key_of_the_sections_with_performance_keys(
+        stage: str) -> None:
+    # A section the stage parses whole, with performance-only keys left out, must still list
+    # every key that changes a result (else editing it would not rerun the stage).
+    source = (ROOT / "stages" / f"{stage}.py").read_text()
+    listed = DVC["stages"][stage].get("params", [])
+    for name in re.findall(r'section\(all_params, \w+, "(\w+)"\)', source):
+        expected = result_keys(name)
+        if expected == [name]:
+            continue  # no performance-only keys: the stage may list the part it reads
+        missing = [key for key in expected if not _listed_cover(listed, key)]
+        assert missing == [], f"{stage}: add to params in dvc.yaml: {missing}"
+
+
+def test_performance_only_keys_are_the_documented_knobs() -> None:
+    assert performance_only_keys() == [
+        "download.sim.parallel_runs", "download.portal.page_size", "download.portal.max_retries",
+        "download.portal.backoff_s", "download.portal.timeout_s", "download.portal.cache_dir",
+        "preprocess.workers", "preprocess.row_group_windows", "preprocess.compression",
+        "preprocess.feature_layout", "mcbe.n_jobs", "baselines.imbalance.n_jobs"]
+    assert result_keys("train_ae") == ["train_ae"]
+    assert "mcbe.n_estimators" in result_keys("mcbe") and "mcbe.n_jobs" not in result_keys("mcbe")

@@ -3,10 +3,14 @@ scikit-learn conformance and composition (Pipeline, GridSearchCV)."""
 
 from __future__ import annotations
 
+import re
+import threading
+
 import joblib
 import numpy as np
 import pytest
 from sklearn.base import clone
+from sklearn.decomposition import PCA
 from sklearn.linear_model import LogisticRegression
 from sklearn.model_selection import GridSearchCV
 from sklearn.pipeline import Pipeline, make_pipeline
@@ -19,10 +23,11 @@ from laneintent.config import (
     AutoencoderConfig,
     MCBEConfig,
     PerLearnerConfig,
+    SVMConfig,
     TrainingConfig,
 )
 from laneintent.ensemble import MultiClassBalancingEnsemble, balanced_bag_size, make_mcbe
-from laneintent.svm import CalibratedSVM, make_svm
+from laneintent.svm import CalibratedSVM, LinearEnsembleScorer, make_svm
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -80,6 +85,11 @@ def test_bag_size_is_an_exact_ceiling() -> None:
     assert balanced_bag_size([10**9 + 1, 10**10, 10**9]) == 10**9 + 1
     with pytest.raises(ValueError, match="at least 2 classes"):
         balanced_bag_size([5])
+    # A class with no samples is no class to balance (a minority of 0 would give empty bags).
+    with pytest.raises(ValueError, match=r"^need counts >= 1 of at least 2 classes, got \[0, 5\]$"):
+        balanced_bag_size([0, 5])
+    with pytest.raises(ValueError, match="need counts >= 1"):
+        balanced_bag_size([4, 10, -1])
 
 
 def test_soft_vote_is_the_mean_of_members() -> None:
@@ -137,6 +147,30 @@ def test_same_seed_same_probabilities_other_seed_other_bags() -> None:
     assert len(set(seeds)) == 3
 
 
+def test_one_seed_fans_out_to_bags_and_nested_random_states() -> None:
+    """The documented recipe, replayed with plain numpy: ``random_state`` draws one seed per
+    member; a member's seed draws its majority subset, then one seed per ``random_state``
+    parameter of its base learner (nested ones too, by sorted parameter name)."""
+    X, y = _data({0: 12, 1: 60, 2: 9})
+    # Steps named against their order, so sorted names differ from pipeline order.
+    base = Pipeline([("z_pca", PCA(n_components=3)), ("a_clf", LogisticRegression())])
+    model = MultiClassBalancingEnsemble(base, n_estimators=3, random_state=13).fit(X, y)
+    max_seed = 2**31 - 1
+    top = np.random.RandomState(13)
+    seeds = [top.randint(max_seed) for _ in range(3)]
+    np.testing.assert_array_equal(model.member_seeds_, seeds)
+    majority_index = np.flatnonzero(y == 1)
+    minority_index = np.flatnonzero(y != 1)
+    for seed, bag, member in zip(seeds, model.bags_, model.estimators_, strict=True):
+        rng = np.random.RandomState(seed)
+        chosen = rng.choice(majority_index, 11, replace=False)  # ⌈(12 + 9) / 2⌉ = 11
+        np.testing.assert_array_equal(bag, np.sort(np.concatenate([minority_index, chosen])))
+        params = member.get_params()
+        assert params["a_clf__random_state"] == rng.randint(max_seed)
+        assert params["z_pca__random_state"] == rng.randint(max_seed)
+    assert base.get_params()["a_clf__random_state"] is None  # the parameter is left untouched
+
+
 @pytest.mark.parametrize("kind", ["svc_linear", "linear_primal"])
 @pytest.mark.parametrize("counts", [{0: 20, 1: 90}, {0: 20, 1: 90, 2: 25}])
 def test_linear_members_are_scored_stacked_with_their_own_probabilities(
@@ -148,11 +182,18 @@ def test_linear_members_are_scored_stacked_with_their_own_probabilities(
     assert model.linear_scorer() is not None
     Q = np.vstack([X, 5.0 * np.random.default_rng(0).standard_normal((50, X.shape[1]))])
     members = np.stack([m.predict_proba(Q) for m in model.estimators_])
+    # What Predictor scores with, built straight from the fitted members.
+    stacked = LinearEnsembleScorer.from_members(model.estimators_, model.classes_)
     for k in (1, 2, 3):
         np.testing.assert_allclose(model.predict_proba_members(Q, n_members=k), members[:k],
                                    rtol=0, atol=1e-10)
         np.testing.assert_allclose(model.predict_proba(Q, n_members=k),
                                    members[:k].mean(axis=0), rtol=0, atol=1e-10)
+        # Bit for bit the stacked scorer's numbers, so Predictor and the ensemble agree.
+        np.testing.assert_array_equal(model.predict_proba_members(Q, n_members=k),
+                                      stacked.predict_proba_members(Q, k))
+        np.testing.assert_array_equal(model.predict_proba(Q, n_members=k),
+                                      stacked.predict_proba(Q, k))
 
 
 def test_a_member_that_lacks_a_class_gets_zero_there_on_both_paths() -> None:
@@ -170,7 +211,13 @@ def test_a_member_that_lacks_a_class_gets_zero_there_on_both_paths() -> None:
                                           random_state=0).fit(X, y)
     generic.estimators_[1] = LogisticRegression().fit(X[without_first], y[without_first])
     assert generic.linear_scorer() is None
-    assert np.all(generic.predict_proba_members(X)[1][:, 0] == 0)
+    generic_members = generic.predict_proba_members(X)
+    assert np.all(generic_members[1][:, 0] == 0)
+    np.testing.assert_array_equal(generic_members[1][:, 1:],
+                                  generic.estimators_[1].predict_proba(X))
+    expected = generic.estimators_[0].predict_proba(X)
+    expected[:, 1:] += generic.estimators_[1].predict_proba(X)
+    np.testing.assert_allclose(generic.predict_proba(X), expected / 2, rtol=1e-12)
 
 
 def test_parallel_members_equal_sequential() -> None:
@@ -182,6 +229,49 @@ def test_parallel_members_equal_sequential() -> None:
         parallel = MultiClassBalancingEnsemble(make_svm("linear_primal"), n_jobs=2,
                                                **kwargs).fit(X, y)
     np.testing.assert_array_equal(serial.predict_proba(X), parallel.predict_proba(X))
+
+
+class _ThreadRecorder(LogisticRegression):
+    """Records whether each fit ran on the main thread."""
+
+    on_main_thread: list[bool] = []  # noqa: RUF012 - shared on purpose across clones
+
+    def fit(self, X, y, sample_weight=None):  # type: ignore[no-untyped-def]
+        self.on_main_thread.append(threading.current_thread() is threading.main_thread())
+        return super().fit(X, y)
+
+
+@pytest.mark.parametrize(("n_jobs", "on_main_thread"), [(None, True), (1, True), (2, False)])
+def test_n_jobs_is_handed_to_joblib(n_jobs: int | None, on_main_thread: bool) -> None:
+    X, y = _data({0: 20, 1: 90, 2: 25})
+    _ThreadRecorder.on_main_thread.clear()
+    with joblib.parallel_config(backend="threading"):
+        MultiClassBalancingEnsemble(_ThreadRecorder(), 3, random_state=0,
+                                    n_jobs=n_jobs).fit(X, y)
+    assert _ThreadRecorder.on_main_thread == [on_main_thread] * 3
+
+
+def test_verbose_is_handed_to_joblib(capsys: pytest.CaptureFixture[str]) -> None:
+    X, y = _data({0: 20, 1: 90, 2: 25})
+    MultiClassBalancingEnsemble(LogisticRegression(), 2, random_state=0).fit(X, y)
+    assert capsys.readouterr().err == ""  # default verbose=0: silent
+    MultiClassBalancingEnsemble(LogisticRegression(), 2, random_state=0, verbose=1).fit(X, y)
+    assert re.search(r"\[Parallel\(n_jobs=1\)\]: Done +2 out of +2", capsys.readouterr().err)
+
+
+def test_member_probabilities_are_float64() -> None:
+    X, y = _data({0: 20, 1: 90, 2: 25})
+
+    class Float32Proba(LogisticRegression):
+        def predict_proba(self, X):  # type: ignore[no-untyped-def]
+            return super().predict_proba(X).astype(np.float32)
+
+    model = MultiClassBalancingEnsemble(Float32Proba(), 2, random_state=0).fit(X, y)
+    members = model.predict_proba_members(X)
+    assert members.dtype == np.float64
+    np.testing.assert_array_equal(
+        members, np.stack([m.predict_proba(X).astype(np.float64) for m in model.estimators_]))
+    assert model.predict_proba(X).dtype == np.float64
 
 
 def test_float32_input_stays_float32_for_members() -> None:
@@ -208,6 +298,30 @@ def test_default_estimator_is_the_fast_calibrated_svm() -> None:
 def test_single_class_is_refused() -> None:
     with pytest.raises(ValueError, match="at least 2 classes"):
         MultiClassBalancingEnsemble(LogisticRegression()).fit(np.zeros((5, 2)), np.ones(5))
+    with pytest.raises(ValueError, match=r"^MultiClassBalancingEnsemble needs at least 2 "
+                       r"classes in y to balance; got 1 class \(.*'LK'.*\)$"):
+        MultiClassBalancingEnsemble(LogisticRegression()).fit(np.zeros((5, 2)), ["LK"] * 5)
+
+
+@pytest.mark.parametrize(("n_estimators", "shown"), [(0, "0"), (-2, "-2"), (2.0, "2.0"),
+                                                     ("3", "'3'")])
+def test_n_estimators_must_be_a_positive_integer(n_estimators: object, shown: str) -> None:
+    X, y = _data({0: 20, 1: 90})
+    model = MultiClassBalancingEnsemble(LogisticRegression(), n_estimators)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=rf"^n_estimators must be an integer >= 1, got {shown}$"):
+        model.fit(X, y)
+
+
+@pytest.mark.parametrize("base", [LogisticRegression(), make_svm("linear_primal")],
+                         ids=["generic", "linear"])
+@pytest.mark.parametrize("method", ["predict_proba", "predict_proba_members", "predict"])
+def test_scoring_checks_the_number_of_features_of_fit(base: object, method: str) -> None:
+    X, y = _data({0: 20, 1: 90, 2: 25})
+    model = MultiClassBalancingEnsemble(base, 2, random_state=0).fit(X, y)
+    with pytest.raises(ValueError, match="X has 3 features, but MultiClassBalancingEnsemble "
+                                         "is expecting 4 features"):
+        getattr(model, method)(X[:, :3])
+    assert model.n_features_in_ == 4
 
 
 def test_works_inside_pipeline_and_grid_search() -> None:
@@ -226,22 +340,43 @@ def test_works_inside_pipeline_and_grid_search() -> None:
 
 
 def test_make_mcbe_builds_both_placements() -> None:
-    shared = make_mcbe(MCBEConfig(n_estimators=3, n_jobs=2), random_state=4)
+    svm_config = SVMConfig(kind="svc_linear", C=0.25, calibration_cv=3)
+    shared = make_mcbe(MCBEConfig(n_estimators=3, n_jobs=2, svm=svm_config), random_state=4)
     assert isinstance(shared.estimator, CalibratedSVM)
     assert (shared.n_estimators, shared.n_jobs, shared.random_state) == (3, 2, 4)
-    ae = AETrainConfig(AutoencoderConfig(embedding=16), TrainingConfig(epochs=2))
-    per_learner = make_mcbe(MCBEConfig(encoder_placement="per_learner"), ae,
-                            warm_start="models/ae/autoencoder.safetensors")
+    assert (shared.estimator.kind, shared.estimator.C, shared.estimator.calibration_cv) == (
+        "svc_linear", 0.25, 3)
+    training = TrainingConfig(epochs=2, batch_size=32, patience=3)
+    ae = AETrainConfig(AutoencoderConfig(embedding=16), training)
+    per_learner = make_mcbe(
+        MCBEConfig(encoder_placement="per_learner", svm=svm_config,
+                   per_learner=PerLearnerConfig(epochs=4, max_windows=500)),
+        ae, warm_start="models/ae/autoencoder.safetensors")
     assert isinstance(per_learner.estimator, Pipeline)
+    assert [name for name, _ in per_learner.estimator.steps] == ["encoder", "svm"]
+    svm = per_learner.estimator.named_steps["svm"]
+    assert isinstance(svm, CalibratedSVM)
+    assert (svm.kind, svm.C, svm.calibration_cv) == ("svc_linear", 0.25, 3)
     encoder = per_learner.estimator.named_steps["encoder"]
     assert encoder.autoencoder.embedding == 16 and encoder.n_static == 7
     assert encoder.initial_checkpoint == "models/ae/autoencoder.safetensors"
+    # Warm start: fine-tune for per_learner.epochs, every other training setting kept.
+    assert encoder.training == TrainingConfig(epochs=4, batch_size=32, patience=3)
+    assert encoder.max_windows == 500
     without_static = make_mcbe(MCBEConfig(encoder_placement="per_learner",
                                           static_features=False,
                                           per_learner=PerLearnerConfig(warm_start=False)), ae)
-    assert without_static.estimator.named_steps["encoder"].n_static == 0
-    with pytest.raises(ValueError, match="needs the autoencoder"):
+    encoder = without_static.estimator.named_steps["encoder"]
+    assert encoder.n_static == 0
+    assert encoder.training == training  # from random weights: the train_ae settings
+    assert encoder.initial_checkpoint is None
+    assert encoder.max_windows == 3000  # PerLearnerConfig's default
+    with pytest.raises(ValueError,
+                       match=r"^per_learner placement needs the autoencoder configuration$"):
         make_mcbe(MCBEConfig(encoder_placement="per_learner"))
+    with pytest.raises(ValueError, match=r"^per_learner\.warm_start needs the shared "
+                       r"autoencoder's checkpoint \(warm_start=\.\.\.\)$"):
+        make_mcbe(MCBEConfig(encoder_placement="per_learner"), ae)
 
 
 @parametrize_with_checks([MultiClassBalancingEnsemble(LogisticRegression(), n_estimators=2,

@@ -7,8 +7,8 @@ import pytest
 
 from laneintent.fidelity import compare, fidelity_report, window_measures
 from laneintent.labels import LCL, LCR, LK
-from laneintent.modelling import WindowSet
 from laneintent.schema import FEATURE_NAMES
+from laneintent.windows.io import WindowSet
 
 
 def _windows() -> WindowSet:

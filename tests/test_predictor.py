@@ -20,14 +20,15 @@ from laneintent.config import (
 from laneintent.modelling import (
     classifier_input,
     fit_ensemble,
-    load_window_set,
     shared_encoder,
     train_autoencoder,
 )
 from laneintent.predictor import Predictor, write_manifest
 from laneintent.schema import validate_trajectories
 from laneintent.sites import sim_geometry
-from laneintent.windows import TrajectoryIndex, preprocess_site
+from laneintent.windows.extract import preprocess_site
+from laneintent.windows.index import TrajectoryIndex
+from laneintent.windows.io import load_window_set
 from tests.conftest import make_trajectories
 
 GEOMETRY = sim_geometry("us101")

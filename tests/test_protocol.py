@@ -22,7 +22,6 @@ from laneintent.config import (
 from laneintent.errors import DataError
 from laneintent.labels import LCL, LCR, LK
 from laneintent.metrics import adopted_metrics
-from laneintent.modelling import WindowSet
 from laneintent.protocol import (
     balance,
     balanced_lk_count,
@@ -33,6 +32,7 @@ from laneintent.protocol import (
     undersample,
     undersample_split,
 )
+from laneintent.windows.io import WindowSet
 
 
 def synthetic_windows(n_lcl: int = 6, n_lcr: int = 4, n_lk: int = 12, lk_per_vehicle: int = 30,

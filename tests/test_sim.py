@@ -156,6 +156,22 @@ def test_fcd_rows_become_ngsim_rows_in_feet() -> None:
     assert rows["Space_Headway"].iloc[0] == 0.0
 
 
+@pytest.mark.parametrize("speed, expected_s", [(0.0102, 9999.99), (0.005, 9999.99), (0.0, 9999.99),
+                                               (0.05, 2600.0)])
+def test_a_crawling_follower_gets_at_most_ngsims_no_headway_time(speed: float,
+                                                                  expected_s: float) -> None:
+    # 130 m behind at 0.0102 m/s is 12745 s; NGSIM's ceiling (and the loader's plausibility
+    # range) is 9999.99 s, which a 600 s recording's queue exceeded before this cap.
+    g = sim_geometry("us101")
+    lane3 = -(g.lane(3).left + g.lane(3).right) / 2
+    fcd = _fcd([(10.0, "a", 180.0, lane3, 0.0, "c2s0"), (10.0, "b", 50.0, lane3, speed, "c2s0")])
+    config = replace(SimConfig(), tracking_noise=False)
+    rows = fcd_to_ngsim(fcd, g, config, warmup_s=10.0, noise_seed=0, start_ms=1_000_000,
+                        origin_ft=(0.0, 0.0))
+    follower = rows.loc[rows["Preceding"] == 1, "Time_Headway"]
+    assert follower.tolist() == [pytest.approx(expected_s, abs=0.01)]
+
+
 def test_recording_seeds_differ_per_site_and_recording() -> None:
     seeds = {recording_seeds(0, site, k) for site in ("us101", "i80") for k in range(3)}
     assert len(seeds) == 6

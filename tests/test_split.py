@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import zlib
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -63,3 +65,44 @@ def test_balance_lk_keeps_everything_below_the_target() -> None:
     assert balance_lk(labels, 0, rng_for(0)).tolist() == [1, 3]
     with pytest.raises(ValueError):
         balance_lk(labels, -1, rng_for(0))
+
+
+def test_rng_for_takes_integer_keys_as_they_are() -> None:
+    expected = np.random.default_rng(
+        np.random.SeedSequence([3, zlib.crc32(b"fold"), 7])).random(3)
+    assert np.array_equal(rng_for(3, "fold", 7).random(3), expected)
+    assert not np.array_equal(rng_for(3, "fold", "7").random(3), expected)
+
+
+def test_split_rejects_a_zero_fraction_and_returns_a_boolean_mask() -> None:
+    with pytest.raises(ValueError, match="test_fraction"):
+        split_vehicles(10, 0.0, rng_for(0))
+    is_test = split_vehicles(8, 0.25, rng_for(0, "t"))
+    assert is_test.dtype == np.bool_
+    assert len(np.arange(8)[is_test]) == 2
+
+
+def test_split_labels_names_every_entry() -> None:
+    labels = split_labels(np.array([True, False, False, True]))
+    assert labels.tolist() == ["test", "train", "train", "test"]
+    assert split_labels([0, 1]).tolist() == ["train", "test"]
+
+
+def test_balance_lk_draws_without_replacement() -> None:
+    labels = np.array([LK] * 10 + [LCL, LCR])
+    kept = balance_lk(labels, 9, rng_for(4, "b"))
+    assert len(kept) == 11 and len(set(kept.tolist())) == 11
+    assert set(kept.tolist()) >= {10, 11}
+
+
+def test_balance_lk_at_the_target_keeps_all_and_draws_nothing() -> None:
+    labels = np.array([LK, LCL, LK, LK, LCR])
+    rng = rng_for(0, "b")
+    assert balance_lk(labels, 3, rng).tolist() == [0, 1, 2, 3, 4]
+    # The generator is untouched, so later draws from it do not depend on the balancing.
+    assert rng.random() == rng_for(0, "b").random()
+
+
+def test_balance_lk_names_the_bad_target() -> None:
+    with pytest.raises(ValueError, match="target must be >= 0, got -2"):
+        balance_lk(np.array([LK]), -2, rng_for(0))

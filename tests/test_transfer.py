@@ -7,8 +7,8 @@ import pytest
 
 from laneintent.config import AddedNoiseConfig, EvaluateConfig
 from laneintent.labels import LCL, LCR, LK
-from laneintent.modelling import WindowSet
 from laneintent.transfer import lk_false_alarm_rate, score_windows, with_added_noise
+from laneintent.windows.io import WindowSet
 
 
 def test_lk_false_alarm_rate_by_hand() -> None:

@@ -85,7 +85,7 @@ def _predict_vehicles(predictor, trajectories: Path, geometry: Path | None,
 
     from laneintent.labels import CLASS_NAMES
     from laneintent.sites import SiteGeometry
-    from laneintent.windows import read_trajectories
+    from laneintent.windows.io import read_trajectories
 
     if not vehicle or len(vehicle) != len(frame):
         raise LaneintentError("give one --frame for each --vehicle (at least one)")

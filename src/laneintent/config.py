@@ -27,6 +27,15 @@ def _range(**bounds: float) -> dict[str, float]:
     return dict(bounds)
 
 
+PERFORMANCE_ONLY = "performance_only"
+"""Field metadata flag: the key changes how fast a stage runs (processes, threads, paging,
+file layout), never a result; DVC stages do not list it, so changing it reruns nothing."""
+
+
+def _performance(**bounds: float) -> dict[str, object]:
+    return {**bounds, PERFORMANCE_ONLY: True}
+
+
 def _describe(tp: Any) -> str:
     origin = get_origin(tp)
     if origin is Literal:
@@ -230,7 +239,7 @@ class SimConfig:
     action_step_s: float = field(default=0.1, metadata=_range(gt=0, max=2))
     upstream_m: float = field(default=300.0, metadata=_range(min=100, max=5000))
     downstream_m: float = field(default=120.0, metadata=_range(min=60, max=5000))
-    parallel_runs: int = field(default=3, metadata=_range(min=1, max=16))
+    parallel_runs: int = field(default=3, metadata=_performance(min=1, max=16))
     tracking_noise: bool = True
     noise_lateral_m: float = field(default=0.22, metadata=_range(min=0, max=2))
     noise_longitudinal_m: float = field(default=0.3, metadata=_range(min=0, max=5))
@@ -266,11 +275,11 @@ class PortalConfig:
 
     base_url: str = "https://data.transportation.gov"
     dataset: str = "8ect-6jqj"
-    page_size: int = field(default=50000, metadata=_range(min=1, max=1000000))
-    max_retries: int = field(default=6, metadata=_range(min=0, max=50))
-    backoff_s: float = field(default=2.0, metadata=_range(min=0, max=600))
-    timeout_s: float = field(default=120.0, metadata=_range(gt=0, max=3600))
-    cache_dir: str = "data/portal_cache"
+    page_size: int = field(default=50000, metadata=_performance(min=1, max=1000000))
+    max_retries: int = field(default=6, metadata=_performance(min=0, max=50))
+    backoff_s: float = field(default=2.0, metadata=_performance(min=0, max=600))
+    timeout_s: float = field(default=120.0, metadata=_performance(gt=0, max=3600))
+    cache_dir: str = field(default="data/portal_cache", metadata=_performance())
 
 
 @dataclass(frozen=True)
@@ -392,7 +401,7 @@ class MCBEConfig:
     n_estimators: int = field(default=5, metadata=_range(min=1, max=1000))
     encoder_placement: Literal["shared", "per_learner"] = "shared"
     static_features: bool = True
-    n_jobs: int = field(default=1, metadata=_range(min=-1))
+    n_jobs: int = field(default=1, metadata=_performance(min=-1))
     svm: SVMConfig = field(default_factory=SVMConfig)
     per_learner: PerLearnerConfig = field(default_factory=PerLearnerConfig)
 
@@ -467,10 +476,12 @@ class PreprocessConfig:
     synthetic_lateral_lanes: float = field(default=1.0, metadata=_range(min=0, max=10))
     smoothing: SmoothingConfig = field(default_factory=SmoothingConfig)
     test_fraction: float = field(default=0.25, metadata=_range(gt=0, lt=1))
-    workers: int = field(default=2, metadata=_range(min=1, max=64))
-    row_group_windows: int = field(default=32768, metadata=_range(min=1, max=10_000_000))
-    compression: Literal["none", "snappy", "lz4", "zstd"] = "zstd"
-    feature_layout: Literal["binary", "columns"] = "binary"
+    workers: int = field(default=2, metadata=_performance(min=1, max=64))
+    row_group_windows: int = field(default=32768, metadata=_performance(min=1, max=10_000_000))
+    compression: Literal["none", "snappy", "lz4", "zstd"] = field(default="zstd",
+                                                               metadata=_performance())
+    feature_layout: Literal["binary", "columns"] = field(default="binary",
+                                                         metadata=_performance())
 
     def __post_init__(self) -> None:
         for name in ("horizon_s", "lk_ttlc_s", "min_dwell_s"):
@@ -603,7 +614,7 @@ class ImbalanceConfig:
     static_features: bool = True
     members: tuple[int, ...] = field(default=(5, 20), metadata=_range(min=1, max=1000))
     smote_neighbours: int = field(default=5, metadata=_range(min=1, max=100))
-    n_jobs: int = field(default=1, metadata=_range(min=-1))
+    n_jobs: int = field(default=1, metadata=_performance(min=-1))
 
     def __post_init__(self) -> None:
         if not self.members:
@@ -734,6 +745,38 @@ SECTIONS: dict[str, type] = {
     "transfer": TransferConfig,
 }
 """Every ``params.yaml`` section and its config class."""
+
+
+def _keys(cls: type, prefix: str) -> tuple[list[str], list[str]]:
+    """(result keys, performance-only keys) under ``prefix`` for the dataclass ``cls``: a
+    sub-dataclass without performance-only keys stays one key (``download.sim``)."""
+    result, performance = [], []
+    for f in dataclasses.fields(cls):
+        key = f"{prefix}.{f.name}"
+        if f.metadata.get(PERFORMANCE_ONLY):
+            performance.append(key)
+        elif dataclasses.is_dataclass(f.default_factory):
+            inner_result, inner_performance = _keys(f.default_factory, key)
+            if inner_performance:
+                result += inner_result
+                performance += inner_performance
+            else:
+                result.append(key)
+        else:
+            result.append(key)
+    return result, performance
+
+
+def result_keys(section: str) -> list[str]:
+    """The ``params.yaml`` keys of ``section`` that can change a result, as few as possible:
+    the section itself when none of its keys is performance-only (what ``dvc.yaml`` lists)."""
+    result, performance = _keys(SECTIONS[section], section)
+    return result if performance else [section]
+
+
+def performance_only_keys() -> list[str]:
+    """Every key flagged :data:`PERFORMANCE_ONLY`, dotted."""
+    return [key for name, cls in SECTIONS.items() for key in _keys(cls, name)[1]]
 
 
 def check_sections(params: typing.Mapping[str, Any], source: str = "params") -> None:

@@ -38,7 +38,7 @@ def balanced_bag_size(class_counts: Sequence[int]) -> int:
     """
     counts = np.asarray(class_counts, dtype=np.int64)
     if counts.ndim != 1 or len(counts) < 2 or np.any(counts < 1):
-        raise ValueError(f"need counts >= 1 of at least 2 classes, got {list(counts)}")
+        raise ValueError(f"need counts >= 1 of at least 2 classes, got {counts.tolist()}")
     majority = int(np.argmax(counts))
     minority_total = int(counts.sum() - counts[majority])
     n_minority_classes = len(counts) - 1
@@ -166,7 +166,7 @@ class MultiClassBalancingEnsemble(ClassifierMixin, BaseEstimator):
         y : array-like of shape (n_samples,)
             Class labels, at least two classes.
         """
-        X, y = validate_data(self, X, y, dtype="numeric")
+        X, y = validate_data(self, X, y)
         check_classification_targets(y)
         if not isinstance(self.n_estimators, numbers.Integral) or self.n_estimators < 1:
             raise ValueError(f"n_estimators must be an integer >= 1, got {self.n_estimators!r}")
@@ -177,7 +177,7 @@ class MultiClassBalancingEnsemble(ClassifierMixin, BaseEstimator):
                 f"{type(self).__name__} needs at least 2 classes in y to balance; "
                 f"got 1 class ({self.classes_[0]!r})"
             )
-        self.class_counts_ = np.bincount(y_index, minlength=self.n_classes_)
+        self.class_counts_ = np.bincount(y_index)
         majority = int(np.argmax(self.class_counts_))
         self.majority_class_ = self.classes_[majority]
         self.n_majority_per_bag_ = balanced_bag_size(self.class_counts_)
@@ -193,18 +193,16 @@ class MultiClassBalancingEnsemble(ClassifierMixin, BaseEstimator):
             [rng.randint(_MAX_SEED) for _ in range(self.n_estimators)], dtype=np.int64
         )
         self.bags_ = []
-        members = []
+        jobs = []
         for seed in self.member_seeds_:
             member_rng = np.random.RandomState(int(seed))
             chosen = member_rng.choice(majority_index, self.n_majority_per_bag_, replace=False)
-            self.bags_.append(np.sort(np.concatenate([minority_index, chosen])))
+            bag = np.sort(np.concatenate([minority_index, chosen]))
+            self.bags_.append(bag)
             member = clone(self.estimator_)
             _set_random_states(member, member_rng)
-            members.append(member)
-        self.estimators_ = Parallel(n_jobs=self.n_jobs, verbose=self.verbose)(
-            delayed(_fit_member)(member, X, y, bag)
-            for member, bag in zip(members, self.bags_, strict=True)
-        )
+            jobs.append(delayed(_fit_member)(member, X, y, bag))
+        self.estimators_ = Parallel(n_jobs=self.n_jobs, verbose=self.verbose)(jobs)
         return self
 
     def _n_members(self, n_members: int | None) -> int:
@@ -218,9 +216,7 @@ class MultiClassBalancingEnsemble(ClassifierMixin, BaseEstimator):
     def _member_proba(self, member: Any, X: Any) -> np.ndarray:
         proba = np.asarray(member.predict_proba(X), dtype=np.float64)
         member_classes = np.asarray(member.classes_)
-        if len(member_classes) == self.n_classes_ and np.array_equal(
-            member_classes, self.classes_
-        ):
+        if np.array_equal(member_classes, self.classes_):
             return proba
         # A member that dropped a class: its columns go to their places, the rest get 0.
         aligned = np.zeros((proba.shape[0], self.n_classes_))
@@ -247,7 +243,7 @@ class MultiClassBalancingEnsemble(ClassifierMixin, BaseEstimator):
         ndarray of shape (n_members, n_samples, n_classes)
         """
         check_is_fitted(self)
-        X = validate_data(self, X, reset=False, dtype="numeric")
+        X = validate_data(self, X, reset=False)
         k = self._n_members(n_members)
         scorer = self.linear_scorer(k)
         if scorer is not None:
@@ -271,7 +267,7 @@ class MultiClassBalancingEnsemble(ClassifierMixin, BaseEstimator):
             Columns in ``classes_`` order.
         """
         check_is_fitted(self)
-        X = validate_data(self, X, reset=False, dtype="numeric")
+        X = validate_data(self, X, reset=False)
         k = self._n_members(n_members)
         scorer = self.linear_scorer(k)
         if scorer is not None:

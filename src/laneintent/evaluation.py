@@ -27,13 +27,12 @@ from laneintent.metrics import (
 )
 
 if TYPE_CHECKING:
-    from laneintent.modelling import WindowSet
+    from laneintent.windows.io import WindowSet
 
 
 def ensemble_proba(member_proba: np.ndarray, n_members: int | None = None) -> np.ndarray:
     """Soft vote of the first ``n_members`` members: ``(B, N, C)`` → ``(N, C)``."""
-    members = member_proba if n_members is None else member_proba[:n_members]
-    return members.mean(axis=0)
+    return member_proba[:n_members].mean(axis=0)
 
 
 def classification_summary(y_true: np.ndarray, proba: np.ndarray, ttlc: np.ndarray,
@@ -53,7 +52,7 @@ def bootstrap_summary(y_true: np.ndarray, proba: np.ndarray, ttlc: np.ndarray,
                       seed: int) -> dict[str, dict[str, float]]:
     """95 % (``bootstrap_level``) intervals of accuracy and adopted F1, resampling vehicles."""
     y_pred = proba.argmax(axis=1)
-    correct = (y_pred == y_true).astype(float)
+    correct = y_pred == y_true
 
     def accuracy(weights: np.ndarray) -> float:
         return float(np.sum(weights * correct) / np.sum(weights))

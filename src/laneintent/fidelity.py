@@ -32,8 +32,8 @@ import numpy as np
 from scipy.stats import ks_2samp, wasserstein_distance
 
 from laneintent.labels import LCL, LCR, LK
-from laneintent.modelling import WindowSet
 from laneintent.schema import FEATURE_NAMES
+from laneintent.windows.io import WindowSet
 
 TTLC_BINS_S = ((0.0, 1.0), (1.0, 2.0), (2.0, 3.0), (3.0, 4.0))
 """TTLC bins of the lane-change measures, ``(a, b]``."""

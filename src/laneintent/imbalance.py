@@ -52,11 +52,11 @@ from laneintent.encoder import SequenceEncoder, flatten_windows
 from laneintent.ensemble import MultiClassBalancingEnsemble
 from laneintent.evaluation import bootstrap_summary, classification_summary
 from laneintent.labels import CLASS_NAMES, LK, N_CLASSES
-from laneintent.modelling import WindowSet
 from laneintent.protocol import aligned_proba, balance, balanced_lk_count, derive_seed
 from laneintent.split import rng_for
 from laneintent.svm import make_svm
 from laneintent.training import fit_autoencoder
+from laneintent.windows.io import WindowSet
 
 REFERENCE = "random undersampling"
 """The comparator every other one is measured against (``delta_vs_reference``)."""

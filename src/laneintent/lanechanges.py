@@ -53,7 +53,7 @@ def settled_lanes(vehicle_id: np.ndarray, lane_id: np.ndarray, min_dwell_frames:
     vehicle_id = np.asarray(vehicle_id)
     lane = np.asarray(lane_id).astype(np.int64)
     n = len(lane)
-    if n == 0 or min_dwell_frames <= 1:
+    if n == 0:
         return lane.copy()
     new_vehicle = np.empty(n, dtype=bool)
     new_vehicle[0] = True
@@ -70,21 +70,15 @@ def settled_lanes(vehicle_id: np.ndarray, lane_id: np.ndarray, min_dwell_frames:
     np.logical_or.at(has_long, vehicle_of_run, long_run)
     keep_run = long_run | ~has_long[vehicle_of_run]
     keep_row = keep_run[run_of_row]
-    # Forward fill from the last kept row of the same vehicle, then back fill track starts.
-    index = np.where(keep_row, np.arange(n), -1)
+    # Forward fill from the last kept row of the same vehicle, then back fill track starts
+    # (every vehicle has a kept row, so the next kept row of a track start is its own).
     vehicle_first = np.maximum.accumulate(np.where(new_vehicle, np.arange(n), 0))
-    index = np.where(index < vehicle_first, -1, index)
-    filled = np.maximum.accumulate(index)
-    filled = np.where(filled < vehicle_first, -1, filled)
-    out = np.where(filled >= 0, lane[np.maximum(filled, 0)], -1)
-    missing = out < 0
+    filled = np.maximum.accumulate(np.where(keep_row, np.arange(n), -1))
+    missing = filled < vehicle_first
+    out = lane[np.maximum(filled, 0)]
     if missing.any():
-        rev_index = np.where(keep_row, np.arange(n), n)[::-1]
-        vehicle_last = np.minimum.accumulate(
-            np.where(np.append(new_vehicle[1:], True), np.arange(n), n)[::-1]
-        )
-        back = np.minimum.accumulate(np.where(rev_index > vehicle_last, n, rev_index))[::-1]
-        out[missing] = lane[back[missing]]
+        next_kept = np.minimum.accumulate(np.where(keep_row, np.arange(n), n)[::-1])[::-1]
+        out[missing] = lane[next_kept[missing]]
     return out
 
 
@@ -127,7 +121,7 @@ def lane_changes_from_settled(
     lane = np.asarray(settled_lane).astype(np.int64)
     same_vehicle = vehicle_id[1:] == vehicle_id[:-1]
     changed = same_vehicle & (lane[1:] != lane[:-1])
-    interim = np.array(sorted(interim_lanes), dtype=np.int64)
+    interim = sorted(interim_lanes)
     not_interim = ~np.isin(lane[1:], interim) & ~np.isin(lane[:-1], interim)
     rows = np.flatnonzero(changed & not_interim) + 1
     from_lane = lane[rows - 1]

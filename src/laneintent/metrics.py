@@ -104,25 +104,25 @@ def adopted_metrics(y_true: np.ndarray, y_pred: np.ndarray, ttlc: np.ndarray,
 
 def brier_score(y_true: np.ndarray, proba: np.ndarray) -> float:
     """Multiclass Brier score: mean over samples of ``sum_k (p_k - [y = k])^2``, ``(N, K)``."""
-    proba = np.asarray(proba, dtype=float)
+    proba = np.asarray(proba)
     onehot = np.eye(proba.shape[1])[np.asarray(y_true, dtype=np.int64)]
     return float(np.mean(np.sum((proba - onehot) ** 2, axis=1)))
 
 
 def reliability(y_true: np.ndarray, proba: np.ndarray, n_bins: int = 10) -> dict[str, list]:
     """Top-label reliability diagram: per confidence bin, mean confidence, accuracy, count."""
-    proba = np.asarray(proba, dtype=float)
+    proba = np.asarray(proba)
     confidence = proba.max(axis=1)
     correct = proba.argmax(axis=1) == np.asarray(y_true)
     edges = np.linspace(0.0, 1.0, n_bins + 1)
-    # Right-closed bins so a confidence of exactly 1.0 lands in the last bin.
-    index = np.clip(np.searchsorted(edges, confidence, side="left") - 1, 0, n_bins - 1)
+    # searchsorted's default side="left" makes the bins right-closed, so a confidence of
+    # exactly 1.0 lands in the last bin.
+    index = np.clip(np.searchsorted(edges, confidence) - 1, 0, n_bins - 1)
     count = np.bincount(index, minlength=n_bins)
     conf_sum = np.bincount(index, weights=confidence, minlength=n_bins)
-    acc_sum = np.bincount(index, weights=correct.astype(float), minlength=n_bins)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean_conf = np.where(count > 0, conf_sum / np.maximum(count, 1), np.nan)
-        accuracy = np.where(count > 0, acc_sum / np.maximum(count, 1), np.nan)
+    acc_sum = np.bincount(index, weights=correct, minlength=n_bins)
+    mean_conf = np.where(count > 0, conf_sum / np.maximum(count, 1), np.nan)
+    accuracy = np.where(count > 0, acc_sum / np.maximum(count, 1), np.nan)
     return {
         "bin_lower": edges[:-1].tolist(),
         "bin_upper": edges[1:].tolist(),
@@ -135,11 +135,12 @@ def reliability(y_true: np.ndarray, proba: np.ndarray, n_bins: int = 10) -> dict
 def expected_calibration_error(y_true: np.ndarray, proba: np.ndarray, n_bins: int = 10) -> float:
     """Top-label ECE: ``sum_b (n_b / N) |acc_b - conf_b|`` over equal-width confidence bins."""
     diagram = reliability(y_true, proba, n_bins)
-    count = np.asarray(diagram["count"], dtype=float)
+    count = np.asarray(diagram["count"])
     used = count > 0
     accuracy = np.array(diagram["accuracy"], dtype=float)[used]
     gap = np.abs(accuracy - np.array(diagram["confidence"], dtype=float)[used])
-    return float(np.sum(count[used] / count.sum() * gap)) if count.sum() else 0.0
+    # No samples: no used bins, an empty sum, 0.0.
+    return float(np.sum(count[used] / count.sum() * gap))
 
 
 def detection_curve(y_true: np.ndarray, proba: np.ndarray, ttlc: np.ndarray,
@@ -156,17 +157,17 @@ def detection_curve(y_true: np.ndarray, proba: np.ndarray, ttlc: np.ndarray,
     n_bins = int(round(horizon_s / bin_width_s))
     # TTLCs are whole frames stored as float32: round away the float noise before binning.
     index = np.clip(np.ceil(np.round(t / bin_width_s, 3)).astype(np.int64), 1, n_bins) - 1
-    count = np.bincount(index, minlength=n_bins).astype(float)
+    count = np.bincount(index, minlength=n_bins)
     total = np.bincount(index, weights=p_true, minlength=n_bins)
     total_sq = np.bincount(index, weights=p_true**2, minlength=n_bins)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore"):  # empty bins: 0 / 0
         mean = total / count
         std = np.sqrt(np.maximum(total_sq / count - mean**2, 0.0))
     return {
         "ttlc_s": np.round(bin_width_s * np.arange(1, n_bins + 1), 6).tolist(),
         "mean": _nan_to_none(mean),
         "std": _nan_to_none(std),
-        "count": count.astype(int).tolist(),
+        "count": count.tolist(),
     }
 
 
@@ -176,7 +177,7 @@ def earliest_detection_s(curve: dict[str, list], threshold: float = 0.5) -> floa
     0.0 when even the last bin before the lane change is below the threshold. Empty bins are
     skipped.
     """
-    ttlc = np.asarray(curve["ttlc_s"], dtype=float)
+    ttlc = np.asarray(curve["ttlc_s"])
     mean = np.array(curve["mean"], dtype=float)
     earliest = 0.0
     for t, m in sorted(zip(ttlc, mean, strict=True)):
@@ -202,8 +203,8 @@ def bootstrap_interval(
     was drawn) and returns a number; weighting instead of copying keeps it cheap.
     """
     groups = np.asarray(groups)
-    _, group_index = np.unique(groups, return_inverse=True)
-    n_groups = group_index.max() + 1 if len(group_index) else 0
+    uniques, group_index = np.unique(groups, return_inverse=True)
+    n_groups = len(uniques)
     rng = np.random.default_rng(seed)
     values = np.empty(n_resamples)
     for i in range(n_resamples):

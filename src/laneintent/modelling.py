@@ -1,95 +1,29 @@
 """The model-building steps shared by ``train_ae``, ``train_mcbe``, ``evaluate``, ``generalize``
 and the :class:`~laneintent.predictor.Predictor`: one implementation, called from each.
 
-A :class:`WindowSet` is the modelling view of window files: arrays only. The classifier input
+They work on a :class:`~laneintent.windows.io.WindowSet`, the modelling view of window files
+(arrays only; :func:`~laneintent.windows.io.load_window_set`). The classifier input
 is the AE encoding, optionally followed by the 7 static one-hot features (AE-SVM★, paper
 §III-C "Static Feature Encoder").
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from laneintent.config import AETrainConfig, MCBEConfig
 from laneintent.encoder import SequenceEncoder, flatten_windows
 from laneintent.ensemble import MultiClassBalancingEnsemble, make_mcbe
-from laneintent.errors import DataError
 from laneintent.labels import LK
 from laneintent.models.autoencoder import LSTMAutoencoder
 from laneintent.split import balance_lk, rng_for
 from laneintent.training import EpochCallback, TrainingHistory, ZScoreScaler, fit_autoencoder
-from laneintent.windows import read_windows
 
-
-@dataclass(frozen=True)
-class WindowSet:
-    """Windows as arrays; every array has ``N`` rows.
-
-    ``sequences (N, T, 36)`` float32, ``static (N, 7)`` float32, ``labels (N,)`` codes,
-    ``ttlc (N,)`` seconds, ``vehicles (N,)`` keys ``site/recording/id`` (bootstrap groups and
-    vehicle-level validation splits), ``sites (N,)``; ``frames (N,)`` the last history frame
-    of each window where known (window files; with ``vehicles`` and ``ttlc`` it names each
-    window's lane-change event).
-    """
-
-    sequences: np.ndarray
-    static: np.ndarray
-    labels: np.ndarray
-    ttlc: np.ndarray
-    vehicles: np.ndarray
-    sites: np.ndarray
-    frames: np.ndarray | None = None
-
-    def __len__(self) -> int:
-        return len(self.labels)
-
-    def take(self, index: np.ndarray) -> WindowSet:
-        return WindowSet(self.sequences[index], self.static[index], self.labels[index],
-                         self.ttlc[index], self.vehicles[index], self.sites[index],
-                         None if self.frames is None else self.frames[index])
-
-    def event_keys(self) -> np.ndarray:
-        """``(N,)`` key of each lane-change window's event, ``vehicle@frame`` of the lane
-        change (last history frame + TTLC); ``""`` for LK windows."""
-        if self.frames is None:
-            raise ValueError("these windows carry no frames")
-        change = self.frames.astype(np.int64) + np.rint(self.ttlc * 10).astype(np.int64)
-        keys = np.char.add(np.char.add(self.vehicles.astype(str), "@"), change.astype(str))
-        return np.where(self.labels != LK, keys, "")
-
-    def class_counts(self) -> dict[str, int]:
-        return {name: int(np.sum(self.labels == code))
-                for code, name in enumerate(("LCL", "LK", "LCR"))}
-
-
-def load_window_set(paths: Sequence[str | Path], split: str | None) -> WindowSet:
-    """Concatenate the ``split`` (``train``/``test``/None = all) windows of several files."""
-    parts = []
-    for path in paths:
-        filters = None if split is None else [("split", "=", split)]
-        data = read_windows(path, filters=filters)
-        meta = data.meta
-        site = meta.column("site").to_numpy(zero_copy_only=False).astype(str)
-        recording = meta.column("recording").to_numpy(zero_copy_only=False).astype(str)
-        vehicle = meta.column("vehicle_id").to_numpy().astype(str)
-        keys = np.char.add(np.char.add(np.char.add(site, "/"), np.char.add(recording, "/")),
-                           vehicle)
-        parts.append(WindowSet(data.features, data.static, data.labels.astype(np.int64),
-                               meta.column("ttlc").to_numpy().astype(np.float64), keys, site,
-                               meta.column("frame").to_numpy().astype(np.int64)))
-    if not parts:
-        raise ValueError("no window files given")
-    joined = WindowSet(*(np.concatenate([getattr(p, f) for p in parts]) for f in
-                         ("sequences", "static", "labels", "ttlc", "vehicles", "sites",
-                          "frames")))
-    if len(joined) == 0:
-        raise DataError(f"no {split or ''} windows in {', '.join(map(str, paths))}".replace(
-            "  ", " "))
-    return joined
+if TYPE_CHECKING:
+    from laneintent.windows.io import WindowSet
 
 
 def balanced_test_index(labels: np.ndarray, seed: int, purpose: str = "test") -> np.ndarray:

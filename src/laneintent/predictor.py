@@ -23,10 +23,12 @@ from laneintent.encoder import SequenceEncoder
 from laneintent.ensemble import MultiClassBalancingEnsemble
 from laneintent.errors import DataError
 from laneintent.labels import CLASS_NAMES
-from laneintent.modelling import WindowSet, classifier_input, load_shared_encoder
+from laneintent.modelling import classifier_input, load_shared_encoder
 from laneintent.sites import SiteGeometry
 from laneintent.training import resolve_device
-from laneintent.windows import TrajectoryIndex, build_windows, read_windows
+from laneintent.windows.features import build_windows
+from laneintent.windows.index import TrajectoryIndex
+from laneintent.windows.io import WindowSet, read_windows
 
 MANIFEST = "model.json"
 

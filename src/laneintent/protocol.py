@@ -3,7 +3,7 @@
 Table "Baseline performance by adopted metrics" compares V-CNN, SP-LSTM, SP-CNN, AE-SVM and
 AE-SVM★ "using the data selection strategies found in prior works":
 
-1. both sites combined (:class:`laneintent.modelling.WindowSet`);
+1. both sites combined (:class:`laneintent.windows.io.WindowSet`);
 2. a "sparse" amount of lane changes: of the LC windows taken every frame before a lane change
    (TTLC 0.1, 0.2, ... s), only those with TTLC ``0.1 + k · stride / 10`` s are kept
    (:func:`sparse_lc_mask`; every event keeps its window closest to the change);
@@ -36,7 +36,6 @@ from laneintent.encoder import SequenceEncoder
 from laneintent.errors import DataError
 from laneintent.evaluation import bootstrap_summary, classification_summary
 from laneintent.labels import LCL, LCR, LK, N_CLASSES
-from laneintent.modelling import WindowSet
 from laneintent.models.baselines import SocialPoolingCNN, SocialPoolingLSTM, VanillaCNN
 from laneintent.split import balance_lk, rng_for
 from laneintent.svm import make_svm
@@ -49,6 +48,7 @@ from laneintent.training import (
     split_validation,
     train_model,
 )
+from laneintent.windows.io import WindowSet
 
 NETWORKS = ("V-CNN", "SP-LSTM", "SP-CNN")
 """The baseline networks, in the paper's table order."""

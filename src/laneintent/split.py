@@ -57,7 +57,7 @@ def split_vehicles(
         raise ValueError(f"test_fraction must be in (0, 1), got {test_fraction}")
     is_test = np.zeros(n_vehicles, dtype=bool)
     if strata is None:
-        strata = np.zeros(n_vehicles, dtype=np.int8)
+        strata = np.zeros(n_vehicles)
     strata = np.asarray(strata)
     if strata.shape != (n_vehicles,):
         raise ValueError(f"strata must have shape ({n_vehicles},), got {strata.shape}")
@@ -70,7 +70,7 @@ def split_vehicles(
 
 def split_labels(is_test: np.ndarray) -> np.ndarray:
     """``"train"``/``"test"`` strings for a boolean test mask (same shape)."""
-    return np.where(np.asarray(is_test, dtype=bool), "test", "train")
+    return np.where(is_test, "test", "train")
 
 
 def balance_lk(labels: np.ndarray, target: int, rng: np.random.Generator) -> np.ndarray:

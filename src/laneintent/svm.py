@@ -479,11 +479,11 @@ class LinearEnsembleScorer:
     rows is one small matrix product per member (the member's own), then, for all members
     at once, the one-vs-one votes of libsvm's ``'ovr'`` shape, the Platt
     sigmoids ``1 / (1 + exp(a s + b))`` and scikit-learn's normalisation (binary:
-    ``p_0 = 1 - p_1``; multiclass: divide by the row sum, uniform where it is 0; values in
-    ``(1, 1 + 1e-5]`` set to 1). The operations are those of scikit-learn and of
-    :class:`PrimalLinearSVC`, so for it the probabilities are bit for bit the members'; for
-    ``SVC`` the decision values round differently at the 1e-15 level (libsvm sums kernel
-    terms over the support vectors, here its ``coef_`` is used).
+    ``p_0 = 1 - p_1``; multiclass: divide by the row sum, uniform where it is 0; its clipping
+    of values in ``(1, 1 + 1e-5]`` to 1 never applies to these). The operations are those of
+    scikit-learn and of :class:`PrimalLinearSVC`, so for it the probabilities are bit for bit
+    the members'; for ``SVC`` the decision values round differently at the 1e-15 level
+    (libsvm sums kernel terms over the support vectors, here its ``coef_`` is used).
 
     Build with :meth:`from_members`, which returns ``None`` when some member is of another
     kind; callers then use the members' own ``predict_proba``.
@@ -523,14 +523,13 @@ class LinearEnsembleScorer:
                 n_features = weights.shape[1]
             columns = np.searchsorted(classes, member_classes)
             if (weights.shape[1] != n_features or np.any(columns >= len(classes))
-                    or not np.array_equal(classes[np.minimum(columns, len(classes) - 1)],
-                                          member_classes)):
+                    or not np.array_equal(classes[columns], member_classes)):
                 return None
             slopes = np.array([float(c.a_) for c in calibrators])
             offsets = np.array([float(c.b_) for c in calibrators])
             layouts.setdefault(tuple(columns.tolist()), []).append(
                 (index, weights, intercepts, pairs, slopes, offsets))
-        if not layouts or n_features is None:
+        if n_features is None:  # no members
             return None
         groups = []
         for columns, entries in layouts.items():
@@ -587,7 +586,8 @@ class LinearEnsembleScorer:
                 denominator = np.sum(proba, axis=2)[:, :, np.newaxis]
                 uniform = np.full_like(proba, 1 / group.n_member_classes)
                 proba = np.divide(proba, denominator, out=uniform, where=denominator != 0)
-            proba[(proba > 1.0) & (proba <= 1.0 + 1e-5)] = 1.0
+            # scikit-learn then sets values in (1, 1 + 1e-5] to 1; none occur here: sigmoids
+            # and 1 - p_1 lie in [0, 1], and p / (sum of non-negatives including p) <= 1.
             placed = np.zeros((g, X.shape[0], self.n_classes))
             placed[:, :, group.ensemble_columns] = proba.transpose(1, 0, 2)
             out[group.members[:g]] = placed

@@ -15,8 +15,6 @@ same lane-change events and labels; only what the classifier reads differs.
 from __future__ import annotations
 
 import dataclasses
-import tempfile
-from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
@@ -30,11 +28,12 @@ from laneintent.evaluation import (
     lane_change_event_measures,
 )
 from laneintent.metrics import LK, bootstrap_interval
-from laneintent.modelling import WindowSet, balanced_test_index, load_window_set
+from laneintent.modelling import balanced_test_index
 from laneintent.noise import track_starts, tracking_noise
 from laneintent.sites import SiteGeometry
 from laneintent.split import rng_for
-from laneintent.windows import WindowWriter, extract_windows
+from laneintent.windows.extract import extract_windows
+from laneintent.windows.io import WindowSet, window_set_from_tables
 
 
 def with_added_noise(table: pa.Table, noise: AddedNoiseConfig, seed: int) -> pa.Table:
@@ -66,13 +65,9 @@ def reference_windows(table: pa.Table, geometry: SiteGeometry, config: Preproces
     """
     config = dataclasses.replace(config, lk_keep=1.0)
     recording = extract_windows(table, geometry, config, seed)
-    with tempfile.TemporaryDirectory(prefix="laneintent-transfer-") as scratch:
-        path = Path(scratch) / "windows.parquet"
-        with WindowWriter(path, config.steps, config.compression,
-                          config.feature_layout) as writer:
-            for chunk in recording.tables(config.row_group_windows, 1):
-                writer.write(chunk)
-        return load_window_set([path], None)
+    return window_set_from_tables(recording.tables(config.row_group_windows, 1),
+                                  recording.schema,
+                                  f"{recording.index.site}/{recording.index.recording}")
 
 
 def lk_false_alarm_rate(y_true: np.ndarray, y_pred: np.ndarray,

@@ -14,11 +14,10 @@ import yaml
 from typer.testing import CliRunner
 
 from laneintent.labels import CLASS_NAMES
-from laneintent.modelling import WindowSet
 from laneintent.paper import BASELINES
 from laneintent.report import build_report
 from laneintent.schema import STATIC_NAMES, SV_SLOTS, window_schema
-from laneintent.windows import WindowWriter
+from laneintent.windows.io import WindowSet, WindowWriter
 from stages.baselines import app
 from tests.test_protocol import synthetic_windows, tiny_config
 

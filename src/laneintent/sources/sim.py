@@ -471,8 +471,10 @@ def fcd_to_ngsim(fcd: pd.DataFrame, geometry: SiteGeometry, config: SimConfig, *
     ahead, behind = neighbours_in_lane(frame, lane, local_y, vehicle)
     has_ahead = ahead >= 0
     space = np.where(has_ahead, local_y[np.maximum(ahead, 0)] - local_y, 0.0)
+    # NGSIM writes 9999.99 s for a (nearly) stopped follower; a crawling one must not exceed it.
     time_headway = np.where(
-        has_ahead, np.where(speed > 0.01, space / np.maximum(speed, 0.01), NO_HEADWAY_TIME_S),
+        has_ahead, np.where(speed > 0.01, np.minimum(space / np.maximum(speed, 0.01),
+                                                      NO_HEADWAY_TIME_S), NO_HEADWAY_TIME_S),
         0.0)
     total_frames = np.diff(np.append(track_start, n))[np.cumsum(
         np.r_[True, vehicle[1:] != vehicle[:-1]]) - 1] if n else np.zeros(0, dtype=np.int64)
