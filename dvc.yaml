@@ -5,13 +5,13 @@ stages:
       - stages/download.py
       - stages/_common.py
       - src/laneintent/config.py
-      - src/laneintent/schema.py
-      - src/laneintent/sites.py
-      - src/laneintent/stats.py
-      - src/laneintent/lanechanges.py
+      - src/laneintent/data/schema.py
+      - src/laneintent/data/sites.py
+      - src/laneintent/data/stats.py
+      - src/laneintent/data/lanechanges.py
       - src/laneintent/artifacts.py
-      - src/laneintent/sources
-      - src/laneintent/noise.py
+      - src/laneintent/data/sources
+      - src/laneintent/data/noise.py
       - src/laneintent/errors.py
     params:
       - base.seed
@@ -66,12 +66,12 @@ stages:
       - src/laneintent/artifacts.py
       - src/laneintent/config.py
       - src/laneintent/errors.py
-      - src/laneintent/labels.py
-      - src/laneintent/lanechanges.py
-      - src/laneintent/schema.py
-      - src/laneintent/sites.py
-      - src/laneintent/split.py
-      - src/laneintent/windows
+      - src/laneintent/data/labels.py
+      - src/laneintent/data/lanechanges.py
+      - src/laneintent/data/schema.py
+      - src/laneintent/data/sites.py
+      - src/laneintent/data/split.py
+      - src/laneintent/data/windows
       - data/raw
     params:
       - base.seed
@@ -103,25 +103,26 @@ stages:
       - stages/_common.py
       - stages/_models.py
       - src/laneintent/artifacts.py
-      - src/laneintent/artifacts_models.py
+      - src/laneintent/models/checkpoints.py
       - src/laneintent/config.py
-      - src/laneintent/encoder.py
-      - src/laneintent/ensemble.py
+      - src/laneintent/models/encoder.py
+      - src/laneintent/models/ensemble.py
       - src/laneintent/errors.py
-      - src/laneintent/evaluation.py
-      - src/laneintent/events.py
-      - src/laneintent/imbalance.py
-      - src/laneintent/labels.py
-      - src/laneintent/lanechanges.py
-      - src/laneintent/metrics.py
-      - src/laneintent/models
-      - src/laneintent/protocol.py
-      - src/laneintent/schema.py
-      - src/laneintent/sites.py
-      - src/laneintent/split.py
-      - src/laneintent/svm.py
-      - src/laneintent/training.py
-      - src/laneintent/windows
+      - src/laneintent/evaluation/summary.py
+      - src/laneintent/evaluation/events.py
+      - src/laneintent/experiments/imbalance.py
+      - src/laneintent/data/labels.py
+      - src/laneintent/data/lanechanges.py
+      - src/laneintent/evaluation/metrics.py
+      - src/laneintent/models/autoencoder.py
+      - src/laneintent/models/baselines.py
+      - src/laneintent/experiments/protocol.py
+      - src/laneintent/data/schema.py
+      - src/laneintent/data/sites.py
+      - src/laneintent/data/split.py
+      - src/laneintent/models/svm.py
+      - src/laneintent/models/training.py
+      - src/laneintent/data/windows
       - data/windows
     params:
       - base.seed
@@ -156,22 +157,22 @@ stages:
       - stages/train_ae.py
       - stages/_common.py
       - stages/_models.py
-      - src/laneintent/artifacts_models.py
-      - src/laneintent/svm.py
+      - src/laneintent/models/checkpoints.py
+      - src/laneintent/models/svm.py
       - src/laneintent/artifacts.py
       - src/laneintent/config.py
-      - src/laneintent/encoder.py
-      - src/laneintent/ensemble.py
+      - src/laneintent/models/encoder.py
+      - src/laneintent/models/ensemble.py
       - src/laneintent/errors.py
-      - src/laneintent/labels.py
-      - src/laneintent/lanechanges.py
-      - src/laneintent/modelling.py
+      - src/laneintent/data/labels.py
+      - src/laneintent/data/lanechanges.py
+      - src/laneintent/experiments/ae_svm.py
       - src/laneintent/models/autoencoder.py
-      - src/laneintent/schema.py
-      - src/laneintent/sites.py
-      - src/laneintent/split.py
-      - src/laneintent/training.py
-      - src/laneintent/windows
+      - src/laneintent/data/schema.py
+      - src/laneintent/data/sites.py
+      - src/laneintent/data/split.py
+      - src/laneintent/models/training.py
+      - src/laneintent/data/windows
       - data/windows
     params:
       - base.seed
@@ -192,22 +193,22 @@ stages:
       - stages/_common.py
       - stages/_models.py
       - src/laneintent/predictor.py
-      - src/laneintent/artifacts_models.py
-      - src/laneintent/svm.py
+      - src/laneintent/models/checkpoints.py
+      - src/laneintent/models/svm.py
       - src/laneintent/artifacts.py
       - src/laneintent/config.py
-      - src/laneintent/encoder.py
-      - src/laneintent/ensemble.py
+      - src/laneintent/models/encoder.py
+      - src/laneintent/models/ensemble.py
       - src/laneintent/errors.py
-      - src/laneintent/labels.py
-      - src/laneintent/lanechanges.py
-      - src/laneintent/modelling.py
+      - src/laneintent/data/labels.py
+      - src/laneintent/data/lanechanges.py
+      - src/laneintent/experiments/ae_svm.py
       - src/laneintent/models/autoencoder.py
-      - src/laneintent/schema.py
-      - src/laneintent/sites.py
-      - src/laneintent/split.py
-      - src/laneintent/training.py
-      - src/laneintent/windows
+      - src/laneintent/data/schema.py
+      - src/laneintent/data/sites.py
+      - src/laneintent/data/split.py
+      - src/laneintent/models/training.py
+      - src/laneintent/data/windows
       - data/windows
       - models/ae
     params:
@@ -245,26 +246,26 @@ stages:
       - stages/evaluate.py
       - stages/_common.py
       - stages/_models.py
-      - src/laneintent/artifacts_models.py
-      - src/laneintent/svm.py
-      - src/laneintent/evaluation.py
-      - src/laneintent/events.py
-      - src/laneintent/metrics.py
-      - src/laneintent/plots.py
+      - src/laneintent/models/checkpoints.py
+      - src/laneintent/models/svm.py
+      - src/laneintent/evaluation/summary.py
+      - src/laneintent/evaluation/events.py
+      - src/laneintent/evaluation/metrics.py
+      - src/laneintent/evaluation/plots.py
       - src/laneintent/artifacts.py
       - src/laneintent/config.py
-      - src/laneintent/encoder.py
-      - src/laneintent/ensemble.py
+      - src/laneintent/models/encoder.py
+      - src/laneintent/models/ensemble.py
       - src/laneintent/errors.py
-      - src/laneintent/labels.py
-      - src/laneintent/lanechanges.py
-      - src/laneintent/modelling.py
+      - src/laneintent/data/labels.py
+      - src/laneintent/data/lanechanges.py
+      - src/laneintent/experiments/ae_svm.py
       - src/laneintent/models/autoencoder.py
-      - src/laneintent/schema.py
-      - src/laneintent/sites.py
-      - src/laneintent/split.py
-      - src/laneintent/training.py
-      - src/laneintent/windows
+      - src/laneintent/data/schema.py
+      - src/laneintent/data/sites.py
+      - src/laneintent/data/split.py
+      - src/laneintent/models/training.py
+      - src/laneintent/data/windows
       - data/windows
       - models/ae
       - models/mcbe
@@ -305,25 +306,25 @@ stages:
       - stages/generalize.py
       - stages/_common.py
       - stages/_models.py
-      - src/laneintent/artifacts_models.py
-      - src/laneintent/svm.py
-      - src/laneintent/evaluation.py
-      - src/laneintent/events.py
-      - src/laneintent/metrics.py
+      - src/laneintent/models/checkpoints.py
+      - src/laneintent/models/svm.py
+      - src/laneintent/evaluation/summary.py
+      - src/laneintent/evaluation/events.py
+      - src/laneintent/evaluation/metrics.py
       - src/laneintent/artifacts.py
       - src/laneintent/config.py
-      - src/laneintent/encoder.py
-      - src/laneintent/ensemble.py
+      - src/laneintent/models/encoder.py
+      - src/laneintent/models/ensemble.py
       - src/laneintent/errors.py
-      - src/laneintent/labels.py
-      - src/laneintent/lanechanges.py
-      - src/laneintent/modelling.py
+      - src/laneintent/data/labels.py
+      - src/laneintent/data/lanechanges.py
+      - src/laneintent/experiments/ae_svm.py
       - src/laneintent/models/autoencoder.py
-      - src/laneintent/schema.py
-      - src/laneintent/sites.py
-      - src/laneintent/split.py
-      - src/laneintent/training.py
-      - src/laneintent/windows
+      - src/laneintent/data/schema.py
+      - src/laneintent/data/sites.py
+      - src/laneintent/data/split.py
+      - src/laneintent/models/training.py
+      - src/laneintent/data/windows
       - data/windows
     params:
       - base.seed
@@ -345,32 +346,32 @@ stages:
       - stages/transfer.py
       - stages/_common.py
       - src/laneintent/artifacts.py
-      - src/laneintent/artifacts_models.py
+      - src/laneintent/models/checkpoints.py
       - src/laneintent/config.py
-      - src/laneintent/encoder.py
-      - src/laneintent/ensemble.py
+      - src/laneintent/models/encoder.py
+      - src/laneintent/models/ensemble.py
       - src/laneintent/errors.py
-      - src/laneintent/evaluation.py
-      - src/laneintent/events.py
-      - src/laneintent/fidelity.py
-      - src/laneintent/labels.py
-      - src/laneintent/lanechanges.py
-      - src/laneintent/metrics.py
-      - src/laneintent/modelling.py
+      - src/laneintent/evaluation/summary.py
+      - src/laneintent/evaluation/events.py
+      - src/laneintent/evaluation/fidelity.py
+      - src/laneintent/data/labels.py
+      - src/laneintent/data/lanechanges.py
+      - src/laneintent/evaluation/metrics.py
+      - src/laneintent/experiments/ae_svm.py
       - src/laneintent/models/autoencoder.py
-      - src/laneintent/noise.py
-      - src/laneintent/plots.py
-      - src/laneintent/reference
-      - src/laneintent/schema.py
-      - src/laneintent/sites.py
-      - src/laneintent/sources/__init__.py
-      - src/laneintent/sources/ngsim_format.py
-      - src/laneintent/split.py
-      - src/laneintent/stats.py
-      - src/laneintent/svm.py
-      - src/laneintent/training.py
-      - src/laneintent/transfer.py
-      - src/laneintent/windows
+      - src/laneintent/data/noise.py
+      - src/laneintent/evaluation/plots.py
+      - src/laneintent/data/reference
+      - src/laneintent/data/schema.py
+      - src/laneintent/data/sites.py
+      - src/laneintent/data/sources/__init__.py
+      - src/laneintent/data/sources/ngsim_format.py
+      - src/laneintent/data/split.py
+      - src/laneintent/data/stats.py
+      - src/laneintent/models/svm.py
+      - src/laneintent/models/training.py
+      - src/laneintent/experiments/transfer.py
+      - src/laneintent/data/windows
       - data/raw
       - data/windows
       - models/ae
@@ -423,8 +424,8 @@ stages:
       - src/laneintent/artifacts.py
       - src/laneintent/config.py
       - src/laneintent/errors.py
-      - src/laneintent/paper.py
-      - src/laneintent/report.py
+      - src/laneintent/evaluation/paper.py
+      - src/laneintent/evaluation/report.py
       - metrics/download.json
       - metrics/preprocess.json
       - metrics/evaluate.json

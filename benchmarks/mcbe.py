@@ -38,9 +38,9 @@ from sklearn.datasets import make_classification
 from threadpoolctl import threadpool_limits
 
 from laneintent.artifacts import write_json
-from laneintent.ensemble import MultiClassBalancingEnsemble
-from laneintent.labels import CLASS_NAMES, LCL, LCR, LK
-from laneintent.svm import make_svm
+from laneintent.data.labels import CLASS_NAMES, LCL, LCR, LK
+from laneintent.models.ensemble import MultiClassBalancingEnsemble
+from laneintent.models.svm import make_svm
 
 ROOT = Path(__file__).resolve().parents[1]
 app = typer.Typer(add_completion=False, help=__doc__)

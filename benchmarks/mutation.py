@@ -69,7 +69,8 @@ def parse_results(text: str) -> dict[str, str]:
 
 
 def module_of(mutant: str) -> str:
-    """``laneintent.metrics.x_confusion__mutmut_6`` -> ``laneintent.metrics``."""
+    """``laneintent.evaluation.metrics.x_confusion__mutmut_6`` ->
+    ``laneintent.evaluation.metrics``."""
     return mutant.rsplit(".", 1)[0]
 
 

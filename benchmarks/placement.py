@@ -38,7 +38,6 @@ import typer
 import yaml
 
 from laneintent.artifacts import write_json
-from laneintent.artifacts_models import AUTOENCODER_FILE
 from laneintent.config import (
     AETrainConfig,
     BaseConfig,
@@ -46,15 +45,16 @@ from laneintent.config import (
     MCBEConfig,
     parse_section,
 )
-from laneintent.evaluation import classification_summary, ensemble_proba
-from laneintent.modelling import (
+from laneintent.data.windows.io import load_window_set
+from laneintent.evaluation.summary import classification_summary, ensemble_proba
+from laneintent.experiments.ae_svm import (
     balanced_test_set,
     fit_ensemble,
     load_shared_encoder,
     member_probabilities,
     train_autoencoder,
 )
-from laneintent.windows.io import load_window_set
+from laneintent.models.checkpoints import AUTOENCODER_FILE
 
 ROOT = Path(__file__).resolve().parents[1]
 app = typer.Typer(add_completion=False, help=__doc__)

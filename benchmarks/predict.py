@@ -26,10 +26,10 @@ import typer
 from threadpoolctl import threadpool_limits
 
 from laneintent.artifacts import write_json
+from laneintent.data.sites import SiteGeometry
+from laneintent.data.windows.features import buildable
+from laneintent.data.windows.io import read_trajectories, read_windows
 from laneintent.predictor import Predictor
-from laneintent.sites import SiteGeometry
-from laneintent.windows.features import buildable
-from laneintent.windows.io import read_trajectories, read_windows
 
 ROOT = Path(__file__).resolve().parents[1]
 app = typer.Typer(add_completion=False, help=__doc__)

@@ -49,12 +49,12 @@ import yaml
 
 from laneintent.artifacts import write_json
 from laneintent.config import BaseConfig, PreprocessConfig, parse_section
-from laneintent.schema import TRAJECTORY_SCHEMA
-from laneintent.sites import RECORDINGS, SiteGeometry, sim_geometry
-from laneintent.split import rng_for
-from laneintent.windows.index import TrajectoryIndex
-from laneintent.windows.io import read_trajectories
-from laneintent.windows.labels import label_windows
+from laneintent.data.schema import TRAJECTORY_SCHEMA
+from laneintent.data.sites import RECORDINGS, SiteGeometry, sim_geometry
+from laneintent.data.split import rng_for
+from laneintent.data.windows.index import TrajectoryIndex
+from laneintent.data.windows.io import read_trajectories
+from laneintent.data.windows.labels import label_windows
 
 ROOT = Path(__file__).resolve().parents[1]
 app = typer.Typer(add_completion=False, help=__doc__)

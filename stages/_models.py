@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from laneintent.artifacts_models import AUTOENCODER_FILE
 from laneintent.errors import DataError
+from laneintent.models.checkpoints import AUTOENCODER_FILE
 
 AE_FILE = AUTOENCODER_FILE
 

@@ -5,11 +5,13 @@ writes two metrics files:
 
 ``--baselines-out`` (``metrics/baselines.json``)
     The paper's undersampling protocol (§IV-A, Table "Baseline performance by adopted
-    metrics", :mod:`laneintent.protocol`): sparse LC windows, LK undersampled to balance the
+    metrics", :mod:`laneintent.experiments.protocol`): sparse LC windows, LK undersampled to
+    balance the
     training and the test set; V-CNN, SP-LSTM, SP-CNN, AE-SVM and AE-SVM★ (``AE-SVM*``) with
     adopted precision/recall/F1, accuracy and "LK Rec." on the removed LK windows.
 ``--imbalance-out`` (``metrics/imbalance.json``)
-    Beyond the paper (:mod:`laneintent.imbalance`): on one encoder and one balanced test set,
+    Beyond the paper (:mod:`laneintent.experiments.imbalance`): on one encoder and one balanced
+    test set,
     no balancing, random undersampling, a class-weighted SVM, SMOTE, imbalanced-learn's
     EasyEnsemble and BalancedBagging, and MCBE — per-class recall, accuracy, adopted F1 with
     95 % bootstrap intervals over test vehicles, and how many LK windows each one used.
@@ -29,9 +31,9 @@ from threadpoolctl import threadpool_limits
 
 from laneintent.artifacts import split_timings, write_json
 from laneintent.config import BaseConfig, BaselinesConfig, EvaluateConfig
-from laneintent.imbalance import run_imbalance
-from laneintent.protocol import run_protocol
-from laneintent.windows.io import load_window_set
+from laneintent.data.windows.io import load_window_set
+from laneintent.experiments.imbalance import run_imbalance
+from laneintent.experiments.protocol import run_protocol
 from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
 from stages._models import window_files
 

@@ -18,11 +18,11 @@ import typer
 
 from laneintent.artifacts import atomic_directory, split_timings, write_json, write_parquet
 from laneintent.config import BaseConfig, DownloadConfig
+from laneintent.data.sites import SiteGeometry, ngsim_geometry, sim_geometry
+from laneintent.data.sources import Recording
+from laneintent.data.sources.ngsim_format import REPAIR_KEYS
+from laneintent.data.stats import trajectory_figures
 from laneintent.errors import ConfigError
-from laneintent.sites import SiteGeometry, ngsim_geometry, sim_geometry
-from laneintent.sources import Recording
-from laneintent.sources.ngsim_format import REPAIR_KEYS
-from laneintent.stats import trajectory_figures
 from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
 
 app = typer.Typer(add_completion=False, help=__doc__)
@@ -32,11 +32,11 @@ app = typer.Typer(add_completion=False, help=__doc__)
 def recordings_for(site: str, config: DownloadConfig, seed: int,
                    workdir: Path) -> tuple[SiteGeometry, Iterator[Recording]]:
     if config.source == "sim":
-        from laneintent.sources import sim
+        from laneintent.data.sources import sim
 
         return sim_geometry(site), sim.simulate_site(site, config.sim, seed=seed,
                                                       workdir=workdir)
-    from laneintent.sources import ngsim
+    from laneintent.data.sources import ngsim
 
     if config.source == "ngsim":
         return ngsim_geometry(site), ngsim.download_portal(site, config.portal)

@@ -3,7 +3,8 @@
 Test vehicles only; LK windows discarded at random (seeded) until LK = the mean of the LC class
 counts. Writes ``metrics/evaluate.json`` (multiclass, adopted, by number of members,
 calibration, detection vs TTLC, bootstrap intervals, and the lane-change event measures of
-:mod:`laneintent.events`, as the ``transfer`` stage reports them for the real sample), DVC
+:mod:`laneintent.evaluation.events`, as the ``transfer`` stage reports them for the real sample),
+DVC
 plot data and PNG figures under ``--plots``.
 """
 
@@ -14,16 +15,20 @@ from pathlib import Path
 import typer
 
 from laneintent.artifacts import write_json
-from laneintent.artifacts_models import load_ensemble
 from laneintent.config import AETrainConfig, BaseConfig, EvaluateConfig, MCBEConfig
-from laneintent.evaluation import ensemble_proba, evaluate_members, lane_change_event_measures
-from laneintent.modelling import (
+from laneintent.data.windows.io import load_window_set
+from laneintent.evaluation.plots import write_figures, write_plot_data
+from laneintent.evaluation.summary import (
+    ensemble_proba,
+    evaluate_members,
+    lane_change_event_measures,
+)
+from laneintent.experiments.ae_svm import (
     balanced_test_set,
     load_shared_encoder,
     member_probabilities,
 )
-from laneintent.plots import write_figures, write_plot_data
-from laneintent.windows.io import load_window_set
+from laneintent.models.checkpoints import load_ensemble
 from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
 from stages._models import window_files
 

@@ -1,6 +1,7 @@
 """``generalize`` stage: US-101 → I-80 and I-80 → US-101, with and without static features.
 
-Reuses the ``train_ae``/``train_mcbe`` code paths (:mod:`laneintent.modelling`) on one site and
+Reuses the ``train_ae``/``train_mcbe`` code paths (:mod:`laneintent.experiments.ae_svm`) on one
+site and
 scores the other, keyed like the paper's tables "US-101 model on I80 data" and "I80 model on
 US-101 data": AE-SVM, AE-SVM<k>, AE-SVM★ (``AE-SVM*``) and AE-SVM<k>★, with 95 % bootstrap
 intervals over target vehicles.
@@ -21,16 +22,16 @@ from laneintent.config import (
     GeneralizeConfig,
     MCBEConfig,
 )
+from laneintent.data.windows.io import load_window_set
 from laneintent.errors import ConfigError
-from laneintent.evaluation import bootstrap_summary, classification_summary, ensemble_proba
-from laneintent.modelling import (
+from laneintent.evaluation.summary import bootstrap_summary, classification_summary, ensemble_proba
+from laneintent.experiments.ae_svm import (
     balanced_test_set,
     fit_ensemble,
     member_probabilities,
     shared_encoder,
     train_autoencoder,
 )
-from laneintent.windows.io import load_window_set
 from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
 from stages._models import window_files
 

@@ -2,7 +2,7 @@
 
 Reads ``<raw>/<site>/<recording>.parquet`` and ``<raw>/<site>/geometry.json`` (written by
 ``download``) for every site in ``base.sites`` and writes ``<out>/<site>.parquet`` (window
-tables, :func:`laneintent.schema.window_schema`) and ``metrics/preprocess.json``: per site the
+tables, :func:`laneintent.data.schema.window_schema`) and ``metrics/preprocess.json``: per site the
 LCL/LK/LCR window counts and shares (the paper's Table "Distribution of maneuvers"), the
 lane-change events found, used and skipped (and why), and the same per recording. The whole
 output directory is built beside the target and swapped in at the end, so a failed run leaves
@@ -21,11 +21,11 @@ from tqdm import tqdm
 
 from laneintent.artifacts import atomic_directory, write_json
 from laneintent.config import BaseConfig, PreprocessConfig
+from laneintent.data.labels import CLASS_NAMES
+from laneintent.data.sites import SiteGeometry
+from laneintent.data.windows.extract import preprocess_site
+from laneintent.data.windows.labels import SKIP_REASONS
 from laneintent.errors import DataError
-from laneintent.labels import CLASS_NAMES
-from laneintent.sites import SiteGeometry
-from laneintent.windows.extract import preprocess_site
-from laneintent.windows.labels import SKIP_REASONS
 from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
 
 app = typer.Typer(add_completion=False, help=__doc__)

@@ -14,7 +14,7 @@ import typer
 
 from laneintent.artifacts import write_text
 from laneintent.errors import DataError
-from laneintent.report import build_report
+from laneintent.evaluation.report import build_report
 from stages._common import run_stage
 
 app = typer.Typer(add_completion=False, help=__doc__)

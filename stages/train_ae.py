@@ -12,10 +12,10 @@ from pathlib import Path
 
 import typer
 
-from laneintent.artifacts_models import save_autoencoder
 from laneintent.config import AETrainConfig, BaseConfig
-from laneintent.modelling import train_autoencoder
-from laneintent.windows.io import load_window_set
+from laneintent.data.windows.io import load_window_set
+from laneintent.experiments.ae_svm import train_autoencoder
+from laneintent.models.checkpoints import save_autoencoder
 from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
 from stages._models import AE_FILE, window_files
 

@@ -14,12 +14,12 @@ import numpy as np
 import typer
 
 from laneintent.artifacts import write_json
-from laneintent.artifacts_models import AUTOENCODER_FILE, save_ensemble
 from laneintent.config import AETrainConfig, BaseConfig, MCBEConfig, PreprocessConfig
-from laneintent.labels import CLASS_NAMES
-from laneintent.modelling import fit_ensemble, load_shared_encoder
+from laneintent.data.labels import CLASS_NAMES
+from laneintent.data.windows.io import load_window_set
+from laneintent.experiments.ae_svm import fit_ensemble, load_shared_encoder
+from laneintent.models.checkpoints import AUTOENCODER_FILE, save_ensemble
 from laneintent.predictor import write_manifest
-from laneintent.windows.io import load_window_set
 from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
 from stages._models import window_files
 

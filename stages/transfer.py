@@ -1,13 +1,13 @@
 """``transfer`` stage: the ensemble trained on simulated data, scored on real NGSIM US-101.
 
-The real reference sample (``src/laneintent/reference/``, or ``transfer.sample``) is windowed
+The real reference sample (``src/laneintent/data/reference/``, or ``transfer.sample``) is windowed
 with the ``preprocess`` settings, every LK window kept, all of it test data, and scored as
 ``evaluate`` scores its test set: balanced and on all windows, LK false alarms, lane-change
 events (flagged at TTLC >= 1/2/3 s, continuous lead) with intervals over vehicles — once as
 recorded and once with raw-NGSIM-like tracking noise added (``transfer.added_noise``).
 
 Also writes ``metrics/fidelity.json``: the distributions the classifier reads, simulated
-US-101 against the real sample (:mod:`laneintent.fidelity`), and the figures
+US-101 against the real sample (:mod:`laneintent.evaluation.fidelity`), and the figures
 ``<plots>/transfer_lc_probability_vs_ttlc.png`` (with its DVC plot data
 ``transfer_detection.csv``) and ``<plots>/fidelity.png``.
 """
@@ -21,7 +21,6 @@ import numpy as np
 import typer
 
 from laneintent.artifacts import write_json
-from laneintent.artifacts_models import load_ensemble
 from laneintent.config import (
     AETrainConfig,
     BaseConfig,
@@ -30,20 +29,21 @@ from laneintent.config import (
     PreprocessConfig,
     TransferConfig,
 )
+from laneintent.data.reference import REFERENCE_SITE, load_reference_sample, reference_geometry
+from laneintent.data.sites import SiteGeometry
+from laneintent.data.stats import trajectory_figures
+from laneintent.data.windows.io import load_window_set, read_trajectories
 from laneintent.errors import DataError
-from laneintent.fidelity import fidelity_report, window_measures
-from laneintent.modelling import load_shared_encoder, member_probabilities
-from laneintent.plots import (
+from laneintent.evaluation.fidelity import fidelity_report, window_measures
+from laneintent.evaluation.plots import (
     transfer_detection_rows,
     write_fidelity_figure,
     write_transfer_data,
     write_transfer_figure,
 )
-from laneintent.reference import REFERENCE_SITE, load_reference_sample, reference_geometry
-from laneintent.sites import SiteGeometry
-from laneintent.stats import trajectory_figures
-from laneintent.transfer import reference_windows, score_windows, with_added_noise
-from laneintent.windows.io import load_window_set, read_trajectories
+from laneintent.experiments.ae_svm import load_shared_encoder, member_probabilities
+from laneintent.experiments.transfer import reference_windows, score_windows, with_added_noise
+from laneintent.models.checkpoints import load_ensemble
 from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
 
 app = typer.Typer(add_completion=False, help=__doc__)
@@ -128,7 +128,7 @@ def main(
         result = {
             "sample": {
                 "site": sample.site,
-                "file": config.sample or "laneintent/reference/us101-excerpt.txt.gz",
+                "file": config.sample or "laneintent/data/reference/us101-excerpt.txt.gz",
                 "rows": sample.table.num_rows,
                 "vehicles": int(len(np.unique(sample.table.column("vehicle_id").to_numpy()))),
             },

@@ -9,7 +9,7 @@ import pyarrow as pa
 import pytest
 import torch
 
-from laneintent.schema import TRAJECTORY_SCHEMA
+from laneintent.data.schema import TRAJECTORY_SCHEMA
 
 
 def make_trajectories(rows: dict[str, np.ndarray | list], *, site: str = "us101",

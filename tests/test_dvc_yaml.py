@@ -41,7 +41,7 @@ for name, module in list(sys.modules.items()):
     path = getattr(module, "__file__", None)
     if path and (name.startswith("laneintent") or name.startswith("stages")):
         # The top-level package files are not stage code; a subpackage's __init__ is, unless
-        # it only re-exports its submodules (e.g. laneintent.windows, laneintent.models).
+        # it only re-exports its submodules (e.g. laneintent.data.windows, laneintent.models).
         if not path.endswith("__init__.py") or ("." in name and not reexports_only(path)):
             files.add(os.path.relpath(path))
 print(json.dumps(sorted(files)))
@@ -50,15 +50,15 @@ print(json.dumps(sorted(files)))
 
 def _covered(path: str, deps: list[str]) -> bool:
     """Whether ``path`` is a dep or lies in a dep directory (a package such as
-    ``src/laneintent/windows``)."""
+    ``src/laneintent/data/windows``)."""
     return any(path == dep or path.startswith(dep.rstrip("/") + "/") for dep in deps)
 
 
 def test_a_package_dependency_covers_its_modules_only() -> None:
-    deps = ["src/laneintent/windows"]
-    assert _covered("src/laneintent/windows/io.py", deps)
-    assert _covered("src/laneintent/windows/__init__.py", deps)
-    assert not _covered("src/laneintent/windows.py", deps)
+    deps = ["src/laneintent/data/windows"]
+    assert _covered("src/laneintent/data/windows/io.py", deps)
+    assert _covered("src/laneintent/data/windows/__init__.py", deps)
+    assert not _covered("src/laneintent/data/windows.py", deps)
     assert not _covered("src/laneintent/windows_old/io.py", deps)
 
 

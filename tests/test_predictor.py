@@ -9,7 +9,6 @@ import numpy as np
 import pyarrow as pa
 import pytest
 
-from laneintent.artifacts_models import AUTOENCODER_FILE, save_autoencoder, save_ensemble
 from laneintent.config import (
     AETrainConfig,
     AutoencoderConfig,
@@ -17,18 +16,19 @@ from laneintent.config import (
     PreprocessConfig,
     TrainingConfig,
 )
-from laneintent.modelling import (
+from laneintent.data.schema import validate_trajectories
+from laneintent.data.sites import sim_geometry
+from laneintent.data.windows.extract import preprocess_site
+from laneintent.data.windows.index import TrajectoryIndex
+from laneintent.data.windows.io import load_window_set
+from laneintent.experiments.ae_svm import (
     classifier_input,
     fit_ensemble,
     shared_encoder,
     train_autoencoder,
 )
+from laneintent.models.checkpoints import AUTOENCODER_FILE, save_autoencoder, save_ensemble
 from laneintent.predictor import Predictor, write_manifest
-from laneintent.schema import validate_trajectories
-from laneintent.sites import sim_geometry
-from laneintent.windows.extract import preprocess_site
-from laneintent.windows.index import TrajectoryIndex
-from laneintent.windows.io import load_window_set
 from tests.conftest import make_trajectories
 
 GEOMETRY = sim_geometry("us101")

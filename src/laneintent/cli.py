@@ -14,7 +14,7 @@ from laneintent import __version__
 from laneintent.errors import LaneintentError
 
 if TYPE_CHECKING:
-    from laneintent.claims import Run
+    from laneintent.experiments.claims import Run
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="Lane-change intention prediction on highways (LCL / LK / LCR).")
@@ -83,9 +83,9 @@ def _predict_vehicles(predictor, trajectories: Path, geometry: Path | None,
                       vehicle: list[int], frame: list[int]):
     import pyarrow as pa
 
-    from laneintent.labels import CLASS_NAMES
-    from laneintent.sites import SiteGeometry
-    from laneintent.windows.io import read_trajectories
+    from laneintent.data.labels import CLASS_NAMES
+    from laneintent.data.sites import SiteGeometry
+    from laneintent.data.windows.io import read_trajectories
 
     if not vehicle or len(vehicle) != len(frame):
         raise LaneintentError("give one --frame for each --vehicle (at least one)")
@@ -116,8 +116,8 @@ def claims(
     'base.seed=0,1,2,3,4'` and `dvc queue start`), or the run directories of
     --metrics-dir; keeps the newest complete run of each seed.
     """
-    from laneintent import claims as paper_claims
     from laneintent.artifacts import write_json, write_text
+    from laneintent.experiments import claims as paper_claims
 
     try:
         if exp_json is not None and metrics_dir is not None:
@@ -160,8 +160,8 @@ def _claims_runs_from_dir(root: Path) -> list[Run]:
 
     import yaml
 
-    from laneintent import claims as paper_claims
     from laneintent.errors import DataError
+    from laneintent.experiments import claims as paper_claims
 
     if not root.is_dir():
         raise DataError("not a directory", path=root)

@@ -168,7 +168,8 @@ class BaseConfig:
 
 @dataclass(frozen=True)
 class SimConfig:
-    """SUMO simulation of both sites (``download.source = sim``; :mod:`laneintent.sources.sim`).
+    """SUMO simulation of both sites (``download.source = sim``;
+    :mod:`laneintent.data.sources.sim`).
 
     Three recordings per site with rising demand (mild, moderate, heavy), as NGSIM's three
     15-minute periods: ``demand_veh_per_h`` is the mainline inflow of each, and
@@ -200,7 +201,7 @@ class SimConfig:
     section; ``parallel_runs``: SUMO processes at once (at most the CPU count).
 
     Tracking noise (``tracking_noise``), added to the positions before lane ids are read off
-    (:func:`laneintent.sources.sim.tracking_noise`): ``noise_lateral_m`` /
+    (:func:`laneintent.data.sources.sim.tracking_noise`): ``noise_lateral_m`` /
     ``noise_longitudinal_m`` = standard deviation of a smooth Gaussian process with correlation
     time ``noise_correlation_s``; ``noise_jitter_m`` = standard deviation of white frame-to-frame
     jitter on top (both axes); ``noise_amplitude_spread`` = log-normal spread of each track's
@@ -320,7 +321,7 @@ class AutoencoderConfig:
 
 @dataclass(frozen=True)
 class TrainingConfig:
-    """The one torch training loop (:func:`laneintent.training.train_model`), paper §IV-A.
+    """The one torch training loop (:func:`laneintent.models.training.train_model`), paper §IV-A.
 
     AdamW with ``learning_rate`` (paper 1e-4; the authors' AE notebook 1e-2) and
     ``weight_decay``; gradients clipped to norm ``grad_clip_norm`` (paper 0.25) before every
@@ -356,7 +357,7 @@ class AETrainConfig:
 
 @dataclass(frozen=True)
 class SVMConfig:
-    """The MCBE base classifier (:func:`laneintent.svm.make_svm`), paper §III-C.
+    """The MCBE base classifier (:func:`laneintent.models.svm.make_svm`), paper §III-C.
 
     ``kind``: ``svc_linear`` = the authors' linear-kernel libsvm ``SVC`` (cost grows about with
     n², hours per member at paper scale); ``linear_primal`` = the same one-vs-one linear SVM
@@ -458,7 +459,7 @@ class PreprocessConfig:
     build windows in parallel; ``row_group_windows`` windows form one Parquet row group (and the
     unit of work); ``compression`` is the Parquet codec of the window files and
     ``feature_layout`` how they store the 20 x 36 features (one binary column of row-major
-    float32, or 720 float columns; :func:`laneintent.schema.window_schema`).
+    float32, or 720 float columns; :func:`laneintent.data.schema.window_schema`).
     """
 
     history_frames: int = field(default=40, metadata=_range(min=2, max=600))
@@ -674,7 +675,8 @@ class EvaluateConfig:
     (keep equal to ``preprocess.horizon_s``); calibration uses ``calibration_bins``
     equal-width confidence bins; intervals are percentile bootstraps over test vehicles.
     ``event_thresholds_s``: TTLCs at which the lane-change event measures report the share of
-    events flagged with the correct side (:mod:`laneintent.events`; also used by ``transfer``).
+    events flagged with the correct side (:mod:`laneintent.evaluation.events`; also used by
+    ``transfer``).
     """
 
     critical_ttlc_s: float = field(default=1.5, metadata=_range(gt=0))
@@ -709,7 +711,7 @@ class GeneralizeConfig:
 @dataclass(frozen=True)
 class AddedNoiseConfig:
     """Tracking noise added to the real sample's positions for the robustness check
-    (:func:`laneintent.noise.tracking_noise`): ``lateral_m`` / ``longitudinal_m`` = std of the
+    (:func:`laneintent.data.noise.tracking_noise`): ``lateral_m`` / ``longitudinal_m`` = std of the
     smooth part with correlation time ``correlation_s``, ``jitter_m`` = std of white
     frame-to-frame jitter. The defaults are raw-NGSIM-like: the CommonRoad excerpt is smoother
     than the raw files (shared/real/README.md)."""
@@ -725,7 +727,7 @@ class TransferConfig:
     """``transfer`` stage: the trained ensemble on the real reference sample.
 
     ``sample``: an NGSIM text file (plain or ``.gz``) of US-101 rows to score instead of the
-    shipped sample (empty = :func:`laneintent.reference.reference_sample_path`).
+    shipped sample (empty = :func:`laneintent.data.reference.reference_sample_path`).
     ``added_noise``: the noise of the robustness check (scored beside the clean sample).
     """
 

@@ -4,7 +4,7 @@ A models directory holds ``ae/autoencoder.safetensors`` (``train_ae``) and ``mcb
 (``train_mcbe``: the ensemble plus ``model.json``, the configurations it was trained with,
 including the window settings of ``preprocess``). Windows come either from a window Parquet file
 or are built on the fly from a trajectory table with the same code as ``preprocess``
-(:func:`laneintent.windows.build_windows`).
+(:func:`laneintent.data.windows.build_windows`).
 """
 
 from __future__ import annotations
@@ -17,18 +17,18 @@ import numpy as np
 import pyarrow as pa
 
 from laneintent.artifacts import write_json
-from laneintent.artifacts_models import load_ensemble
 from laneintent.config import AETrainConfig, MCBEConfig, PreprocessConfig, parse_section
-from laneintent.encoder import SequenceEncoder
-from laneintent.ensemble import MultiClassBalancingEnsemble
+from laneintent.data.labels import CLASS_NAMES
+from laneintent.data.sites import SiteGeometry
+from laneintent.data.windows.features import build_windows
+from laneintent.data.windows.index import TrajectoryIndex
+from laneintent.data.windows.io import WindowSet, read_windows
 from laneintent.errors import DataError
-from laneintent.labels import CLASS_NAMES
-from laneintent.modelling import classifier_input, load_shared_encoder
-from laneintent.sites import SiteGeometry
-from laneintent.training import resolve_device
-from laneintent.windows.features import build_windows
-from laneintent.windows.index import TrajectoryIndex
-from laneintent.windows.io import WindowSet, read_windows
+from laneintent.experiments.ae_svm import classifier_input, load_shared_encoder
+from laneintent.models.checkpoints import load_ensemble
+from laneintent.models.encoder import SequenceEncoder
+from laneintent.models.ensemble import MultiClassBalancingEnsemble
+from laneintent.models.training import resolve_device
 
 MANIFEST = "model.json"
 

@@ -13,13 +13,13 @@ import torch
 import yaml
 from typer.testing import CliRunner
 
-from laneintent.labels import CLASS_NAMES
-from laneintent.paper import BASELINES
-from laneintent.report import build_report
-from laneintent.schema import STATIC_NAMES, SV_SLOTS, window_schema
-from laneintent.windows.io import WindowSet, WindowWriter
+from laneintent.data.labels import CLASS_NAMES
+from laneintent.data.schema import STATIC_NAMES, SV_SLOTS, window_schema
+from laneintent.data.windows.io import WindowSet, WindowWriter
+from laneintent.evaluation.paper import BASELINES
+from laneintent.evaluation.report import build_report
 from stages.baselines import app
-from tests.test_protocol import synthetic_windows, tiny_config
+from tests.experiments.test_protocol import synthetic_windows, tiny_config
 
 SITES = ("us101", "i80")
 
@@ -95,7 +95,7 @@ def test_writes_both_metrics_files_deterministically(tmp_path: Path) -> None:
     imbalance = json.loads(imbalance_path.read_text())
     assert baselines["sites"] == list(SITES)
     assert set(baselines["models"]) == set(BASELINES)
-    # Both sites combined: twice the single-site counts of tests/test_protocol.py.
+    # Both sites combined: twice the single-site counts of tests/experiments/test_protocol.py.
     assert baselines["protocol"]["train"] == {"LCL": 64, "LK": 56, "LCR": 48}
     assert baselines["protocol"]["removed_lk"] == {"train": 2 * 242, "test": 2 * 78}
     for scores in baselines["models"].values():

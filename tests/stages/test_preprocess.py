@@ -11,9 +11,9 @@ import pyarrow.parquet as pq
 import yaml
 from typer.testing import CliRunner
 
-from laneintent.windows.io import read_windows
+from laneintent.data.windows.io import read_windows
 from stages.preprocess import app
-from tests.windows.helpers import GEOMETRY, scene, vehicle
+from tests.data.windows.helpers import GEOMETRY, scene, vehicle
 
 RECORDINGS = ("0750am-0805am", "0805am-0820am")
 

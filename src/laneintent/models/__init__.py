@@ -1,14 +1,4 @@
-"""Neural network modules (``nn.Module`` only: no training code, no files), built from configs.
-
-``autoencoder``: the LSTM autoencoder of paper §III-C. Training lives in
-:mod:`laneintent.training`, checkpoints in :mod:`laneintent.artifacts_models`.
+"""Models: the LSTM autoencoder and the baselines' networks (``nn.Module`` only, built from
+configs), the encoder that turns windows into classifier input, the SVM, the MCBE, training
+loops and checkpoints. Import from the submodules.
 """
-
-from laneintent.models.autoencoder import (
-    AutoencoderConfig,
-    LSTMAutoencoder,
-    LSTMDecoder,
-    LSTMEncoder,
-)
-
-__all__ = ["AutoencoderConfig", "LSTMAutoencoder", "LSTMDecoder", "LSTMEncoder"]

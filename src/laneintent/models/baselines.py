@@ -1,10 +1,10 @@
 """The paper's comparison networks: V-CNN, SP-LSTM and SP-CNN (paper §IV-A), and their MLP head.
 
 Every model maps a z-scored window ``(N, T, 36)`` to class logits ``(N, 3)`` (columns in
-:mod:`laneintent.labels` order: LCL, LK, LCR; train with ``nn.CrossEntropyLoss``, take
+:mod:`laneintent.data.labels` order: LCL, LK, LCR; train with ``nn.CrossEntropyLoss``, take
 ``softmax`` for probabilities). The 36 features per step are, in storage order
-(:data:`laneintent.schema.FEATURE_NAMES`): the target vehicle's ``y, d_y, v_y, v_x`` (columns
-0-3), then for each of the 8 surrounding-vehicle slots of :data:`laneintent.schema.SV_SLOTS`
+(:data:`laneintent.data.schema.FEATURE_NAMES`): the target vehicle's ``y, d_y, v_y, v_x`` (columns
+0-3), then for each of the 8 surrounding-vehicle slots of :data:`laneintent.data.schema.SV_SLOTS`
 its ``dx, dy, dvx, dvy`` relative to the TV (columns ``4 + 4 s`` … ``7 + 4 s`` of slot ``s``).
 
 Social pooling (SP-LSTM, SP-CNN)
@@ -21,7 +21,8 @@ Social pooling (SP-LSTM, SP-CNN)
     slots, as the LSTMs of all pedestrians do in Social LSTM.
 
 Configurations live in :mod:`laneintent.config` (so ``params.yaml`` parsing needs no torch)
-and are re-exported here. Training is :func:`laneintent.training.train_model`; no training code
+and are re-exported here. Training is :func:`laneintent.models.training.train_model`; no training
+code
 here.
 """
 
@@ -36,8 +37,8 @@ from laneintent.config import (
     SocialPoolingLSTMConfig,
     VanillaCNNConfig,
 )
-from laneintent.labels import N_CLASSES
-from laneintent.schema import FEATURE_NAMES, SV_FEATURES, SV_SLOTS, TV_FEATURES
+from laneintent.data.labels import N_CLASSES
+from laneintent.data.schema import FEATURE_NAMES, SV_FEATURES, SV_SLOTS, TV_FEATURES
 
 __all__ = [
     "AE_MLP_HEAD",

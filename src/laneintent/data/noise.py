@@ -1,0 +1,62 @@
+"""Video-tracking error: the position noise of the simulated default and of robustness checks.
+
+NGSIM positions come from tracking vehicles in video. Their error is mostly *slow*: a box that
+drifts over a vehicle's outline for a second or two. Such an error barely moves a lateral
+velocity differentiated from the track; frame-to-frame jitter does (0.1 m of white jitter alone
+gives ~1.4 m/s at 10 Hz). :func:`tracking_noise` draws both, per track.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.signal import fftconvolve
+
+from laneintent.data.schema import FRAME_PERIOD_S
+
+NOISE_KERNEL_SPAN = 4.0
+"""The smoothing kernel of the tracking noise reaches this many of its standard deviations."""
+
+
+def tracking_noise(track_start: np.ndarray, n_rows: int, std: float,
+                   rng: np.random.Generator, *, correlation_s: float = 1.0,
+                   jitter_std: float = 0.0, amplitude_spread: float = 0.0) -> np.ndarray:
+    """Per-row tracking noise, shape ``(n_rows,)``, independent per track.
+
+    ``track_start`` holds the first row of each track (rows sorted by track, then frame).
+    The smooth part is white noise convolved with a Gaussian kernel of standard deviation
+    ``correlation_s / sqrt(2)`` (normalised to unit variance, then scaled to ``std``): a
+    stationary process with autocorrelation ``exp(-lag**2 / (2 correlation_s**2))``, whose
+    backward difference over one frame has standard deviation ``~std / correlation_s`` m/s.
+    ``jitter_std``: independent white noise per frame on top (raw video tracking).
+    ``amplitude_spread``: some vehicles are tracked worse than others (size, occlusion), so
+    each track's smooth part is scaled by ``exp(s z - s**2)``, ``z ~ N(0, 1)``, ``s`` =
+    ``amplitude_spread``; ``E[factor**2] = 1`` keeps the overall standard deviation at ``std``
+    while the tails grow heavier.
+    """
+    if n_rows == 0 or (std <= 0 and jitter_std <= 0):
+        return np.zeros(n_rows)
+    lengths = np.diff(np.append(track_start, n_rows))
+    width = int(lengths.max())
+    padded = np.zeros((len(lengths), width))
+    if std > 0:
+        sigma_frames = correlation_s / np.sqrt(2.0) / FRAME_PERIOD_S
+        half = max(1, int(np.ceil(NOISE_KERNEL_SPAN * sigma_frames)))
+        offsets = np.arange(-half, half + 1)
+        kernel = np.exp(-0.5 * (offsets / sigma_frames) ** 2)
+        kernel /= np.sqrt(np.sum(kernel**2))
+        white = rng.standard_normal((len(lengths), width + 2 * half))
+        factor = np.exp(amplitude_spread * rng.standard_normal((len(lengths), 1))
+                        - amplitude_spread**2)
+        padded += std * factor * fftconvolve(white, kernel[None, :], mode="valid", axes=1)
+    if jitter_std > 0:
+        padded += jitter_std * rng.standard_normal((len(lengths), width))
+    mask = np.arange(width)[None, :] < lengths[:, None]
+    return padded[mask]
+
+
+def track_starts(track: np.ndarray) -> np.ndarray:
+    """First row of each run of equal ``track`` values (rows sorted by track), shape ``(K,)``."""
+    track = np.asarray(track)
+    if len(track) == 0:
+        return np.zeros(0, dtype=np.int64)
+    return np.flatnonzero(np.r_[True, track[1:] != track[:-1]])

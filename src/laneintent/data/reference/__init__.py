@@ -1,0 +1,50 @@
+"""The project's real reference sample: NGSIM US-101 rows shipped with the package.
+
+``us101-excerpt.txt.gz`` (provenance in ``README.md`` beside this file) holds real NGSIM
+US-101 trajectories in the original 18-column text format. It is read by the same parser and
+normaliser as every NGSIM file (:mod:`laneintent.data.sources.ngsim_format`), on the NGSIM US-101
+geometry, and serves as a test set for models trained on the simulated default (the
+``transfer`` stage); nothing trains on it.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from laneintent.data.sites import SiteGeometry, ngsim_geometry
+from laneintent.data.sources import Recording
+
+REFERENCE_SITE = "us101"
+"""The NGSIM site the sample comes from."""
+REFERENCE_RECORDING = "excerpt"
+"""Recording name written into the sample's rows (and its windows)."""
+REFERENCE_FILE = "us101-excerpt.txt.gz"
+
+
+def reference_sample_path() -> Path:
+    """Path of the shipped sample file (inside the installed package)."""
+    return Path(str(resources.files(__package__).joinpath(REFERENCE_FILE)))
+
+
+def reference_geometry() -> SiteGeometry:
+    """The NGSIM US-101 geometry (lane borders, auxiliary lane, ramps) of the sample."""
+    return ngsim_geometry(REFERENCE_SITE)
+
+
+def load_reference_sample(path: str | Path | None = None) -> Recording:
+    """The real sample as a canonical trajectory table (SI units, validated).
+
+    Parameters
+    ----------
+    path
+        An NGSIM text file (plain or ``.gz``) to read instead of the shipped sample.
+    """
+    from laneintent.data.sources.ngsim_format import normalise, read_ngsim_text
+
+    source = Path(path) if path is not None else reference_sample_path()
+    table, repairs = normalise(read_ngsim_text(source), site=REFERENCE_SITE,
+                               recording=REFERENCE_RECORDING, path=source,
+                               valid_lanes=reference_geometry().lane_ids)
+    return Recording(site=REFERENCE_SITE, recording=REFERENCE_RECORDING, table=table,
+                     repairs=dict(repairs))

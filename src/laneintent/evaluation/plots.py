@@ -1,0 +1,268 @@
+"""Figures of the evaluate stage: DVC plot data (CSV) and PNGs, from ``evaluate.json`` content.
+
+The PNGs mirror the paper's figures: multiclass metrics vs number of base learners
+("Multiclass classification performance") and the mean ± std of the predicted LC probability vs
+TTLC for one random member and the ensemble ("Mean and standard deviation of predicted
+lane-change probability"); plus a confusion matrix and a reliability diagram. The transfer
+stage adds the same LC-probability curve on the real sample beside the simulated one, and an
+overlay of the fidelity distributions (:mod:`laneintent.evaluation.fidelity`).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from laneintent.artifacts import atomic_path, write_text
+from laneintent.evaluation.metrics import CLASS_NAMES
+
+
+def _csv(rows: list[dict[str, object]]) -> str:
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    return buffer.getvalue()
+
+
+def by_members_rows(result: dict) -> list[dict[str, object]]:
+    rows = []
+    for entry in result["by_members"]:
+        row: dict[str, object] = {"n_members": entry["n_members"]}
+        for kind in ("precision", "recall"):
+            for name in CLASS_NAMES:
+                row[f"{name}_{kind}"] = round(entry["multiclass"][kind][name], 6)
+        row["accuracy"] = round(entry["multiclass"]["accuracy"], 6)
+        row["adopted_f1"] = round(entry["adopted"]["f1"], 6)
+        rows.append(row)
+    return rows
+
+
+def detection_rows(result: dict) -> list[dict[str, object]]:
+    detection = result["detection"]
+    rows = []
+    for i, ttlc in enumerate(detection["ensemble"]["ttlc_s"]):
+        row: dict[str, object] = {"ttlc_s": ttlc}
+        for who in ("member", "ensemble"):
+            for stat in ("mean", "std"):
+                value = detection[who][stat][i]
+                row[f"{who}_{stat}"] = "" if value is None else round(value, 6)
+        rows.append(row)
+    return rows
+
+
+def reliability_rows(result: dict) -> list[dict[str, object]]:
+    rows = []
+    for who in ("member", "ensemble"):
+        diagram = result["calibration"][who]["reliability"]
+        for i, lower in enumerate(diagram["bin_lower"]):
+            if diagram["count"][i] == 0:
+                continue
+            rows.append({"model": who, "confidence": round(diagram["confidence"][i], 6),
+                         "accuracy": round(diagram["accuracy"][i], 6),
+                         "bin_lower": lower, "count": diagram["count"][i]})
+    return rows
+
+
+def confusion_rows(y_true: np.ndarray, y_pred: np.ndarray) -> list[dict[str, object]]:
+    """One row per test window, for DVC's ``confusion`` template."""
+    return [{"actual": CLASS_NAMES[t], "predicted": CLASS_NAMES[p]}
+            for t, p in zip(y_true.tolist(), y_pred.tolist(), strict=True)]
+
+
+def write_plot_data(result: dict, y_true: np.ndarray, y_pred: np.ndarray, out_dir: Path) -> None:
+    """CSV files read by ``dvc plots show`` (declared in ``dvc.yaml``)."""
+    write_text(_csv(by_members_rows(result)), out_dir / "by_members.csv")
+    write_text(_csv(detection_rows(result)), out_dir / "detection.csv")
+    write_text(_csv(reliability_rows(result)), out_dir / "reliability.csv")
+    write_text(_csv(confusion_rows(y_true, y_pred)), out_dir / "confusion.csv")
+
+
+def _save(fig, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=120, bbox_inches="tight")
+    plt.close(fig)
+
+
+def write_figures(result: dict, out_dir: Path, title: str) -> list[Path]:
+    """The four PNGs; returns their paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = []
+    rows = by_members_rows(result)
+    k = [r["n_members"] for r in rows]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
+    for ax, kind in zip(axes, ("precision", "recall"), strict=True):
+        for name in CLASS_NAMES:
+            ax.plot(k, [r[f"{name}_{kind}"] for r in rows], marker="o", label=name)
+        ax.plot(k, [r["accuracy"] for r in rows], color="k", ls="--", label="accuracy")
+        ax.set_xlabel("number of base learners")
+        ax.set_title(kind)
+        ax.grid(alpha=0.3)
+    axes[0].legend()
+    fig.suptitle(f"Multiclass classification performance ({title})")
+    paths.append(out_dir / "metrics_vs_members.png")
+    _save(fig, paths[-1])
+
+    detection = result["detection"]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
+    labels = {"member": f"single base learner (#{detection['member_index']})",
+              "ensemble": f"ensemble of {result['n_members']}"}
+    for ax, who in zip(axes, ("member", "ensemble"), strict=True):
+        curve = detection[who]
+        t = np.asarray(curve["ttlc_s"], dtype=float)
+        mean = np.array([np.nan if v is None else v for v in curve["mean"]])
+        std = np.array([np.nan if v is None else v for v in curve["std"]])
+        ax.plot(t, mean, color="C0")
+        ax.fill_between(t, mean - std, mean + std, color="C0", alpha=0.25)
+        ax.axhline(0.5, color="k", lw=0.8, ls=":")
+        ax.set_xlim(t.max(), 0)
+        ax.set_ylim(0, 1)
+        ax.set_xlabel("TTLC [s]")
+        ax.set_title(f"{labels[who]}; ≥0.5 from {curve['earliest_detection_s']:.1f} s")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("P(true lane change)")
+    fig.suptitle(f"Mean and std of predicted lane-change probability ({title})")
+    paths.append(out_dir / "lc_probability_vs_ttlc.png")
+    _save(fig, paths[-1])
+
+    matrix = np.asarray(result["confusion"], dtype=float)
+    fig, ax = plt.subplots(figsize=(4, 3.6))
+    norm = matrix / np.maximum(matrix.sum(axis=1, keepdims=True), 1)
+    ax.imshow(norm, cmap="Blues", vmin=0, vmax=1)
+    for i in range(3):
+        for j in range(3):
+            ax.text(j, i, f"{int(matrix[i, j])}\n{norm[i, j]:.2f}", ha="center", va="center",
+                    color="white" if norm[i, j] > 0.6 else "black")
+    ax.set_xticks(range(3), CLASS_NAMES)
+    ax.set_yticks(range(3), CLASS_NAMES)
+    ax.set_xlabel("predicted")
+    ax.set_ylabel("actual")
+    ax.set_title(f"Confusion ({title})")
+    paths.append(out_dir / "confusion.png")
+    _save(fig, paths[-1])
+
+    fig, ax = plt.subplots(figsize=(4, 3.6))
+    for who in ("member", "ensemble"):
+        diagram = result["calibration"][who]["reliability"]
+        used = [i for i, c in enumerate(diagram["count"]) if c]
+        ax.plot([diagram["confidence"][i] for i in used], [diagram["accuracy"][i] for i in used],
+                marker="o", label=f"{who} (ECE {result['calibration'][who]['ece']:.3f})")
+    ax.plot([0, 1], [0, 1], color="k", ls=":")
+    ax.set_xlabel("confidence")
+    ax.set_ylabel("accuracy")
+    ax.legend()
+    ax.set_title("Reliability")
+    paths.append(out_dir / "reliability.png")
+    _save(fig, paths[-1])
+    return paths
+
+
+def write_fidelity_figure(sim: Mapping[str, np.ndarray], ref: Mapping[str, np.ndarray],
+                          path: Path, title: str) -> Path:
+    """Overlay of the simulated and real distributions (PNG), from both sides'
+    :func:`laneintent.evaluation.fidelity.window_measures`."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from laneintent.evaluation.fidelity import TTLC_BINS_S, bin_name
+    fig, axes = plt.subplots(2, 3, figsize=(13, 7))
+    panels: Sequence[tuple[str, str, tuple[float, float]]] = (
+        ("lk_abs_v_y", "lane keepers |v_y| (m/s)", (0.0, 1.0)),
+        ("lk_abs_lateral_displacement", "lane keepers |y| over 4 s (m)", (0.0, 2.0)),
+        ("speed", "v_x (m/s)", (0.0, 32.0)),
+        ("space_headway", "headway to preceding (m)", (0.0, 100.0)),
+    )
+    for ax, (name, label, bounds) in zip(axes.ravel()[[0, 1, 3, 4]], panels, strict=True):
+        bins = np.linspace(*bounds, 41)
+        for values, tag, style in ((sim[name], "simulated", "-"), (ref[name], "real", "--")):
+            if len(values):
+                ax.hist(np.clip(values, *bounds), bins=bins, density=True, histtype="step",
+                        linestyle=style, linewidth=1.6, label=f"{tag} (n={len(values)})")
+        ax.set_xlabel(label)
+        ax.legend(fontsize=8)
+    centres = [(low + high) / 2 for low, high in TTLC_BINS_S]
+    for ax, quantity, label in ((axes[0, 2], "abs_v_y", "lane changes |v_y| (m/s), median"),
+                                (axes[1, 2], "abs_lateral_displacement",
+                                 "lane changes |y| over 4 s (m), median")):
+        for side, colour in (("left", "tab:blue"), ("right", "tab:orange")):
+            for values, tag, style in ((sim, "simulated", "-"), (ref, "real", "--")):
+                medians = [float(np.median(v)) if len(v) else np.nan for v in (
+                    values[f"lc_{side}_{quantity}_{bin_name(lo, hi)}"]
+                    for lo, hi in TTLC_BINS_S)]
+                ax.plot(centres, medians, style, marker="o", color=colour,
+                        label=f"{side}, {tag}")
+        ax.invert_xaxis()
+        ax.set_xlabel("TTLC (s)")
+        ax.set_ylabel(label)
+        ax.legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    _save(fig, path)
+    return path
+
+
+def transfer_detection_rows(simulated: dict, real: dict, noisy: dict | None = None
+                            ) -> list[dict[str, object]]:
+    """Ensemble LC-probability curve vs TTLC: simulated test set beside the real sample.
+
+    Each argument is a ``detection`` section (``evaluate.json`` / ``transfer.json``)."""
+    rows = []
+    curves = [("simulated", simulated), ("real", real)]
+    if noisy is not None:
+        curves.append(("real_noisy", noisy))
+    for i, t in enumerate(simulated["ensemble"]["ttlc_s"]):
+        row: dict[str, object] = {"ttlc_s": t}
+        for name, detection in curves:
+            mean = detection["ensemble"]["mean"]
+            row[f"{name}_mean"] = mean[i] if i < len(mean) else None
+        rows.append(row)
+    return rows
+
+
+def write_transfer_data(rows: list[dict[str, object]], path: Path) -> None:
+    """The curve of :func:`transfer_detection_rows` as DVC plot CSV."""
+    write_text(_csv(rows), path)
+
+
+def write_transfer_figure(rows: list[dict[str, object]], path: Path, title: str) -> Path:
+    """Mean predicted probability of the true lane change vs TTLC, simulated against real."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.8))
+    t = np.array([float(r["ttlc_s"]) for r in rows])
+    for key, label, style in (("simulated_mean", "simulated test set", "-"),
+                              ("real_mean", "real US-101 sample", "--"),
+                              ("real_noisy_mean", "real + added noise", ":")):
+        if key not in rows[0]:
+            continue
+        values = np.array([np.nan if r[key] is None else float(r[key]) for r in rows])
+        ax.plot(t, values, style, marker=".", label=label)
+    ax.axhline(0.5, color="k", lw=0.8, ls=":")
+    ax.set_xlim(t.max(), 0)
+    ax.set_ylim(0, 1)
+    ax.set_xlabel("TTLC [s]")
+    ax.set_ylabel("P(true lane change), ensemble")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    ax.set_title(title)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    _save(fig, path)
+    return path

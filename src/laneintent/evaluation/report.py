@@ -1,0 +1,226 @@
+"""``metrics/report.md``: the paper's tables beside ours, with the data source stated plainly."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from laneintent.evaluation import paper
+
+CLASS_NAMES = ("LCL", "LK", "LCR")
+
+
+def _f(value: float | None) -> str:
+    return "–" if value is None else f"{value:.3f}"
+
+
+def _d(ours: float | None, theirs: float | None) -> str:
+    if ours is None or theirs is None:
+        return "–"
+    return f"{ours - theirs:+.3f}"
+
+
+def _data_statement(source: str) -> str:
+    if source == "sim":
+        return ("**The data is simulated.** These numbers come from SUMO simulations of road "
+                "layouts modelled on the two NGSIM sites (written in the NGSIM schema and read "
+                "through the same parser), not from the real NGSIM recordings. They test the "
+                "pipeline; they do not reproduce the paper's results. Run with "
+                "`download.source=ngsim` (see README) for the real comparison.")
+    return ("**The data is the real NGSIM US-101 and I-80 trajectory data** "
+            f"(source `{source}`).")
+
+
+def _distribution(preprocess: Mapping[str, Any]) -> list[str]:
+    lines = ["## Distribution of maneuvers (paper Table \"Distribution of maneuvers\")", "",
+             "| site | | LCL | LCR | LK |", "|---|---|---|---|---|"]
+    for site, theirs in paper.DISTRIBUTION.items():
+        total = sum(theirs.values())
+        cells = [f"{theirs[c]} ({100 * theirs[c] / total:.1f} %)" for c in ("LCL", "LCR", "LK")]
+        lines.append(f"| {site} | paper | " + " | ".join(cells) + " |")
+        ours = preprocess.get("sites", {}).get(site)
+        if ours:
+            counts = ours["windows"]
+            n = max(sum(counts[c] for c in ("LCL", "LCR", "LK")), 1)
+            cells = [f"{counts[c]} ({100 * counts[c] / n:.1f} %)" for c in ("LCL", "LCR", "LK")]
+            lines.append(f"| {site} | ours | " + " | ".join(cells) + " |")
+    return [*lines, ""]
+
+
+def _adopted(evaluate: Mapping[str, Any]) -> list[str]:
+    lines = ["## Performance by adopted metrics (paper Table \"Performance by adopted metrics\")",
+             "", "Ours on the balanced test set; Δ = ours − paper.", "",
+             "| model | P paper | P ours | Δ | R paper | R ours | Δ | F1 paper | F1 ours | Δ "
+             "| Acc paper | Acc ours | Δ |", "|---" * 13 + "|"]
+    ours_by_k = {row["n_members"]: row["adopted"] for row in evaluate["by_members"]}
+    for k, theirs in paper.ADOPTED_BY_MEMBERS.items():
+        ours = ours_by_k.get(k)
+        cells = []
+        for key in ("precision", "recall", "f1", "accuracy"):
+            mine = None if ours is None else ours[key]
+            cells += [_f(theirs[key]), _f(mine), _d(mine, theirs[key])]
+        name = "AE-SVM" if k == 1 else f"AE-SVM{k}"
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    boot = evaluate.get("bootstrap", {})
+    if boot:
+        n = evaluate["n_members"]
+        acc, f1 = boot["accuracy"], boot["adopted_f1"]
+        lines += ["", f"95 % bootstrap intervals (test vehicles resampled) for AE-SVM{n}: "
+                  f"accuracy [{acc['low']:.3f}, {acc['high']:.3f}], "
+                  f"adopted F1 [{f1['low']:.3f}, {f1['high']:.3f}]."]
+    return [*lines, ""]
+
+
+def _detection(evaluate: Mapping[str, Any]) -> list[str]:
+    det = evaluate["detection"]
+    member = det["member"]["earliest_detection_s"]
+    ensemble = det["ensemble"]["earliest_detection_s"]
+    return ["## Lane-change confidence vs TTLC (paper Fig. \"Mean and standard deviation ...\")",
+            "", f"Mean probability of the true lane change stays ≥ 0.5 from TTLC "
+            f"{member:.1f} s for one random member (#{det['member_index']}) and from "
+            f"{ensemble:.1f} s for the {evaluate['n_members']}-member ensemble "
+            f"(ensemble earlier by {ensemble - member:+.1f} s; paper: about "
+            f"+{paper.ENSEMBLE_DETECTION_GAIN_S:.1f} s with 20 members).", ""]
+
+
+def _generalization(generalize: Mapping[str, Any]) -> list[str]:
+    titles = {"us101_to_i80": "US-101 model on I80 data", "i80_to_us101":
+              "I80 model on US-101 data"}
+    lines: list[str] = []
+    for direction, title in titles.items():
+        ours_all = generalize.get(direction, {})
+        lines += [f"## {title} (paper Table \"{title}\")", "",
+                  "| model | | P LCL | P LK | P LCR | R LCL | R LK | R LCR | Acc |",
+                  "|---" * 9 + "|"]
+        for model, theirs in paper.GENERALIZATION[direction].items():
+            for who, values in (("paper", theirs), ("ours", ours_all.get(model))):
+                if values is None:
+                    continue
+                cells = [_f(values["precision"][c]) for c in CLASS_NAMES]
+                cells += [_f(values["recall"][c]) for c in CLASS_NAMES]
+                cells.append(_f(values["accuracy"]))
+                lines.append(f"| {model} | {who} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return lines
+
+
+def _baselines(baselines: Mapping[str, Any]) -> list[str]:
+    lines = ["## Baseline performance by adopted metrics (paper Table \"Baseline performance\")",
+             "", "| model | | P | R | F1 | Acc | LK Rec. |", "|---" * 7 + "|"]
+    for model, theirs in paper.BASELINES.items():
+        for who, values in (("paper", theirs), ("ours", baselines.get("models", {}).get(model))):
+            if values is None:
+                continue
+            cells = [_f(values[k]) for k in ("precision", "recall", "f1", "accuracy",
+                                             "lk_recall")]
+            lines.append(f"| {model} | {who} | " + " | ".join(cells) + " |")
+    return [*lines, ""]
+
+
+def _imbalance(imbalance: Mapping[str, Any]) -> list[str]:
+    lines = ["## Imbalance handling on the same encoder (beyond the paper)", "",
+             "| method | R LCL | R LK | R LCR | Acc | Acc 95 % | adopted F1 | F1 95 % "
+             "| LK used |", "|---" * 9 + "|"]
+    methods = imbalance.get("methods", {})
+    # The JSON is key-sorted; "method_order" keeps the table in the comparators' order.
+    for method in imbalance.get("method_order", list(methods)):
+        v = methods[method]
+        r = v["multiclass"]["recall"]
+        ci_a, ci_f = v["bootstrap"]["accuracy"], v["bootstrap"]["adopted_f1"]
+        used = v.get("training_set", {}).get("lk_share_used")
+        lines.append(f"| {method} | {_f(r['LCL'])} | {_f(r['LK'])} | {_f(r['LCR'])} | "
+                     f"{_f(v['multiclass']['accuracy'])} | [{ci_a['low']:.3f}, "
+                     f"{ci_a['high']:.3f}] | {_f(v['adopted']['f1'])} | "
+                     f"[{ci_f['low']:.3f}, {ci_f['high']:.3f}] | "
+                     f"{'' if used is None else f'{used:.0%}'} |")
+    return [*lines, ""]
+
+
+def _interval(boot: Mapping[str, Any] | None) -> str:
+    return "–" if not boot else f"[{boot['low']:.3f}, {boot['high']:.3f}]"
+
+
+def _transfer(transfer: Mapping[str, Any], evaluate: Mapping[str, Any] | None) -> list[str]:
+    sample = transfer["sample"]
+    lines = ["## Real-road transfer (beyond the paper)", "",
+             f"The ensemble trained on the default data, scored on the real reference sample "
+             f"({sample['rows']} rows, {sample['vehicles']} vehicles of NGSIM "
+             f"{sample['site']}; never trained on). Balanced as the test set; 95 % intervals "
+             "resample vehicles. *real + noise*: the sample with raw-NGSIM-like tracking noise "
+             "added (`transfer.added_noise`).", "",
+             "| | windows | balanced acc | 95 % | adopted F1 | 95 % | R LCL | R LK | R LCR "
+             "| LK false alarms | flagged at TTLC ≥ 1 s | median lead |", "|---" * 12 + "|"]
+    rows: list[tuple[str, Mapping[str, Any]]] = []
+    if evaluate is not None:
+        rows.append(("simulated test set", {"balanced": evaluate, "events": evaluate.get(
+            "events"), "n_windows": evaluate["n_windows"]}))
+    rows += [("real sample", transfer["clean"]), ("real + noise", transfer["noisy"])]
+    for name, part in rows:
+        balanced = part["balanced"]
+        recall = balanced["multiclass"]["recall"]
+        boot = balanced.get("bootstrap", {})
+        alarm = part.get("lk_false_alarm_rate", {}).get("value")
+        events = part.get("events") or {}
+        flagged = events.get("flagged", {}).get("ttlc_ge_1s")
+        lines.append(
+            f"| {name} | {part['n_windows']} | {_f(balanced['multiclass']['accuracy'])} | "
+            f"{_interval(boot.get('accuracy'))} | {_f(balanced['adopted']['f1'])} | "
+            f"{_interval(boot.get('adopted_f1'))} | {_f(recall['LCL'])} | {_f(recall['LK'])} | "
+            f"{_f(recall['LCR'])} | {_f(alarm)} | {_f(flagged)} | "
+            f"{_f(events.get('median_lead_s'))} s |")
+    events = transfer["clean"]["events"]
+    observed = events["n_observed_ttlc_ge"]
+    lines += ["", f"Real lane-change events: {events['n_events']} with windows "
+              f"({', '.join(f'{n} observed at TTLC ≥ {t}' for t, n in observed.items())}); "
+              "the median lead among events observed at TTLC ≥ "
+              + ", ".join(f"{t}: {_f(v)} s" for t, v in
+                          events["median_lead_s_observed_ttlc_ge"].items()) + ".", ""]
+    return lines
+
+
+def _fidelity(fidelity: Mapping[str, Any]) -> list[str]:
+    lines = ["## Simulation fidelity: what the classifier reads (metrics/fidelity.json)", "",
+             "| measure | n sim | n real | sim p50 | real p50 | sim p90 | real p90 "
+             "| Wasserstein-1 | KS |", "|---" * 9 + "|"]
+    for name, m in fidelity["measures"].items():
+        lines.append(f"| {name} | {m['n_simulated']} | {m['n_real']} | "
+                     f"{_f(m['simulated']['p50'])} | {_f(m['real']['p50'])} | "
+                     f"{_f(m['simulated']['p90'])} | {_f(m['real']['p90'])} | "
+                     f"{_f(m['wasserstein'])} | {_f(m['ks'])} |")
+    per_vehicle = fidelity.get("lane_changes_per_vehicle", {})
+    lines += ["", "Lane changes per vehicle: simulated "
+              f"{_f(per_vehicle.get('simulated'))}, real {_f(per_vehicle.get('real'))}.", ""]
+    return lines
+
+
+def build_report(
+    *,
+    source: str,
+    preprocess: Mapping[str, Any] | None = None,
+    evaluate: Mapping[str, Any] | None = None,
+    generalize: Mapping[str, Any] | None = None,
+    baselines: Mapping[str, Any] | None = None,
+    imbalance: Mapping[str, Any] | None = None,
+    transfer: Mapping[str, Any] | None = None,
+    fidelity: Mapping[str, Any] | None = None,
+    figures: tuple[str, ...] = (),
+) -> str:
+    """Markdown comparing our metrics with the paper's; sections appear for the inputs given."""
+    lines = ["# laneintent report", "", _data_statement(source), ""]
+    if preprocess:
+        lines += _distribution(preprocess)
+    if evaluate:
+        lines += _adopted(evaluate) + _detection(evaluate)
+    if generalize:
+        lines += _generalization(generalize)
+    if baselines:
+        lines += _baselines(baselines)
+    if imbalance:
+        lines += _imbalance(imbalance)
+    if transfer:
+        lines += _transfer(transfer, evaluate)
+    if fidelity:
+        lines += _fidelity(fidelity)
+    if figures:
+        lines += ["## Figures", ""] + [f"- [{f}]({f})" for f in figures] + [""]
+    return "\n".join(lines)

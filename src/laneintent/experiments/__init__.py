@@ -1,0 +1,1 @@
+"""Experiments: the AE-SVM steps, the baseline protocol, imbalance comparisons, claims, transfer."""

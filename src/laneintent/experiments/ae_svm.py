@@ -1,0 +1,109 @@
+"""The model-building steps shared by ``train_ae``, ``train_mcbe``, ``evaluate``, ``generalize``
+and the :class:`~laneintent.predictor.Predictor`: one implementation, called from each.
+
+They work on a :class:`~laneintent.data.windows.io.WindowSet`, the modelling view of window files
+(arrays only; :func:`~laneintent.data.windows.io.load_window_set`). The classifier input
+is the AE encoding, optionally followed by the 7 static one-hot features (AE-SVM★, paper
+§III-C "Static Feature Encoder").
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from laneintent.config import AETrainConfig, MCBEConfig
+from laneintent.data.labels import LK
+from laneintent.data.split import balance_lk, rng_for
+from laneintent.models.autoencoder import LSTMAutoencoder
+from laneintent.models.encoder import SequenceEncoder, flatten_windows
+from laneintent.models.ensemble import MultiClassBalancingEnsemble, make_mcbe
+from laneintent.models.training import EpochCallback, TrainingHistory, ZScoreScaler, fit_autoencoder
+
+if TYPE_CHECKING:
+    from laneintent.data.windows.io import WindowSet
+
+
+def balanced_test_index(labels: np.ndarray, seed: int, purpose: str = "test") -> np.ndarray:
+    """Rows kept when LK windows are discarded at random until LK = the mean of the LC class
+    counts (as the authors). The mean is taken over the LC classes present; seeded by ``seed``
+    and ``purpose``."""
+    counts = [int(np.sum(labels == code)) for code in np.unique(labels) if code != LK]
+    target = int(np.ceil(np.mean(counts))) if counts else 0
+    return balance_lk(labels, target, rng_for(seed, "balance", purpose))
+
+
+def balanced_test_set(windows: WindowSet, seed: int, purpose: str = "test") -> WindowSet:
+    """``windows`` restricted to :func:`balanced_test_index`."""
+    return windows.take(balanced_test_index(windows.labels, seed, purpose))
+
+
+def train_autoencoder(windows: WindowSet, config: AETrainConfig, seed: int,
+                      callback: EpochCallback | None = None, progress: bool = True
+                      ) -> tuple[LSTMAutoencoder, ZScoreScaler, TrainingHistory]:
+    """The ``shared`` autoencoder on the given (training) windows, validated by vehicle.
+
+    At most ``config.max_windows`` windows (a seeded random subset) when that is set.
+    """
+    if config.max_windows and len(windows) > config.max_windows:
+        chosen = rng_for(seed, "autoencoder", "subset").choice(
+            len(windows), size=config.max_windows, replace=False)
+        windows = windows.take(np.sort(chosen))
+    return fit_autoencoder(windows.sequences, config.model, config.training,
+                           int(rng_for(seed, "autoencoder").integers(2**31 - 1)),
+                           groups=windows.vehicles, callback=callback, progress=progress)
+
+
+def shared_encoder(model: LSTMAutoencoder, scaler: ZScoreScaler, mcbe: MCBEConfig,
+                   ae: AETrainConfig) -> SequenceEncoder:
+    """The fitted encoder of the ``shared`` placement, passing static features through or not."""
+    return SequenceEncoder.from_autoencoder(model, scaler, n_static=7 if mcbe.static_features
+                                            else 0, training=ae.training)
+
+
+def load_shared_encoder(ae_dir: str | Path, mcbe: MCBEConfig,
+                        ae: AETrainConfig) -> SequenceEncoder | None:
+    """The ``train_ae`` encoder from ``<ae_dir>/autoencoder.safetensors`` for the ``shared``
+    placement; ``None`` for ``per_learner`` (members carry their own encoders)."""
+    if mcbe.encoder_placement != "shared":
+        return None
+    from laneintent.models.checkpoints import AUTOENCODER_FILE, load_autoencoder
+
+    model, scaler, _ = load_autoencoder(Path(ae_dir) / AUTOENCODER_FILE)
+    return shared_encoder(model, scaler, mcbe, ae)
+
+
+def classifier_input(windows: WindowSet, mcbe: MCBEConfig,
+                     encoder: SequenceEncoder | None) -> np.ndarray:
+    """What the ensemble's members see.
+
+    ``shared``: the encoding ``(N, E)`` (+ 7 static); ``per_learner``: the flat window rows
+    ``(N, T·F)`` (+ 7 static) that each member's own encoder reads.
+    """
+    static = windows.static if mcbe.static_features else None
+    rows = flatten_windows(windows.sequences, static)
+    if mcbe.encoder_placement == "shared":
+        if encoder is None:
+            raise ValueError("the shared placement needs the trained encoder")
+        return encoder.transform(rows)
+    return rows
+
+
+def fit_ensemble(windows: WindowSet, mcbe: MCBEConfig, ae: AETrainConfig,
+                 encoder: SequenceEncoder | None, seed: int,
+                 warm_start: str | Path | None = None) -> MultiClassBalancingEnsemble:
+    """Algorithm 1 on the training windows; ``encoder`` only for the ``shared`` placement,
+    ``warm_start`` (the shared autoencoder checkpoint) for ``per_learner`` with
+    ``per_learner.warm_start``."""
+    ensemble = make_mcbe(mcbe, ae, random_state=int(rng_for(seed, "mcbe").integers(2**31 - 1)),
+                         warm_start=None if warm_start is None else str(warm_start))
+    return ensemble.fit(classifier_input(windows, mcbe, encoder), windows.labels)
+
+
+def member_probabilities(ensemble: MultiClassBalancingEnsemble, windows: WindowSet,
+                         mcbe: MCBEConfig, encoder: SequenceEncoder | None,
+                         n_members: int | None = None) -> np.ndarray:
+    """Per-member class probabilities ``(B, N, 3)`` for ``windows``."""
+    return ensemble.predict_proba_members(classifier_input(windows, mcbe, encoder), n_members)

@@ -1,0 +1,125 @@
+"""Real-road transfer: the ensemble trained on simulated data, scored on real trajectories.
+
+The real reference sample (:mod:`laneintent.data.reference`) is windowed exactly as ``preprocess``
+windows a recording (same code, same ``preprocess`` settings) except that every LK window is
+kept and nothing is held out for training: all of it is test data. It is then scored like the
+``evaluate`` stage's test set — on a balanced subset built as ``evaluate`` builds it, and on
+all windows — plus the LK false-alarm rate and the lane-change event measures
+(:mod:`laneintent.evaluation.events`).
+
+The robustness check adds tracking noise (:func:`laneintent.data.noise.tracking_noise`) to the
+sample's positions before windowing. Lane ids are kept as recorded, so both variants have the
+same lane-change events and labels; only what the classifier reads differs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pyarrow as pa
+
+from laneintent.config import AddedNoiseConfig, EvaluateConfig, PreprocessConfig
+from laneintent.data.noise import track_starts, tracking_noise
+from laneintent.data.sites import SiteGeometry
+from laneintent.data.split import rng_for
+from laneintent.data.windows.extract import extract_windows
+from laneintent.data.windows.io import WindowSet, window_set_from_tables
+from laneintent.evaluation.metrics import LK, bootstrap_interval
+from laneintent.evaluation.summary import (
+    bootstrap_summary,
+    classification_summary,
+    ensemble_proba,
+    evaluate_members,
+    lane_change_event_measures,
+)
+from laneintent.experiments.ae_svm import balanced_test_index
+
+
+def with_added_noise(table: pa.Table, noise: AddedNoiseConfig, seed: int) -> pa.Table:
+    """``table`` with tracking noise added to ``local_x`` and ``local_y`` (lane ids kept).
+
+    The table must be sorted by (vehicle, frame), as canonical tables are.
+    """
+    vehicle = table.column("vehicle_id").to_numpy()
+    starts = track_starts(vehicle)
+    rng = rng_for(seed, "transfer", "added_noise")
+    shape = {"correlation_s": noise.correlation_s, "jitter_std": noise.jitter_m}
+    columns = {}
+    for name, std in (("local_x", noise.lateral_m), ("local_y", noise.longitudinal_m)):
+        values = table.column(name).to_numpy()
+        columns[name] = values + tracking_noise(starts, len(values), std, rng, **shape)
+    for name, values in columns.items():
+        field = table.schema.field(name)
+        table = table.set_column(table.schema.get_field_index(name), field,
+                                 pa.array(values, type=field.type))
+    return table
+
+
+def reference_windows(table: pa.Table, geometry: SiteGeometry, config: PreprocessConfig,
+                      seed: int) -> WindowSet:
+    """Every labelled window of one real recording, built by the ``preprocess`` code.
+
+    ``config`` is the ``preprocess`` section; only ``lk_keep`` is overridden (1: every LK
+    window). The split column ``preprocess`` assigns is ignored: all windows are returned.
+    """
+    config = dataclasses.replace(config, lk_keep=1.0)
+    recording = extract_windows(table, geometry, config, seed)
+    return window_set_from_tables(recording.tables(config.row_group_windows, 1),
+                                  recording.schema,
+                                  f"{recording.index.site}/{recording.index.recording}")
+
+
+def lk_false_alarm_rate(y_true: np.ndarray, y_pred: np.ndarray,
+                        weights: np.ndarray | None = None) -> float:
+    """Share of LK windows predicted as a lane change (either side)."""
+    y_true = np.asarray(y_true)
+    w = np.ones(len(y_true)) if weights is None else np.asarray(weights, dtype=float)
+    is_lk = y_true == LK
+    total = float(np.sum(w[is_lk]))
+    return float(np.sum(w[is_lk & (np.asarray(y_pred) != LK)]) / total) if total else 0.0
+
+
+def score_windows(windows: WindowSet, member_proba: np.ndarray, settings: EvaluateConfig,
+                  thresholds_s: tuple[float, ...], seed: int,
+                  purpose: str) -> dict[str, object]:
+    """Everything ``metrics/transfer.json`` reports for one set of windows.
+
+    Parameters
+    ----------
+    windows
+        All windows of the sample (every LK window kept).
+    member_proba
+        ``(B, N, 3)`` member probabilities for ``windows``.
+    settings
+        The ``evaluate`` settings (critical TTLC, bins, bootstrap).
+    thresholds_s
+        TTLCs of the event "flagged" shares.
+    seed, purpose
+        ``base.seed`` and a name that seeds the balancing (as ``evaluate`` seeds its own).
+    """
+    y_true = windows.labels
+    full = ensemble_proba(member_proba)
+    y_pred = full.argmax(axis=1)
+    balanced_index = balanced_test_index(y_true, seed, purpose)
+    balanced = evaluate_members(y_true[balanced_index], member_proba[:, balanced_index],
+                                windows.ttlc[balanced_index], windows.vehicles[balanced_index],
+                                settings, seed)
+    everything = classification_summary(y_true, full, windows.ttlc, settings)
+    everything["bootstrap"] = bootstrap_summary(y_true, full, windows.ttlc, windows.vehicles,
+                                                settings, seed)
+    false_alarm = lk_false_alarm_rate(y_true, y_pred)
+    alarm_interval = bootstrap_interval(lambda w: lk_false_alarm_rate(y_true, y_pred, w),
+                                        windows.vehicles, n_resamples=settings.bootstrap_resamples,
+                                        level=settings.bootstrap_level, seed=seed + 2)
+    return {
+        "n_windows": int(len(windows)),
+        "n_vehicles": int(len(np.unique(windows.vehicles))),
+        "class_counts": windows.class_counts(),
+        "balanced": {key: balanced[key] for key in (
+            "n_windows", "class_counts", "multiclass", "adopted", "confusion", "bootstrap",
+            "calibration", "detection")},
+        "all_windows": everything,
+        "lk_false_alarm_rate": {"value": false_alarm, **alarm_interval},
+        "events": lane_change_event_measures(windows, y_pred, settings, thresholds_s, seed),
+    }

@@ -1,0 +1,500 @@
+"""Portal download against a loopback SODA imitation, and local NGSIM files."""
+
+from __future__ import annotations
+
+import email.utils
+import socket
+import threading
+import time
+import zipfile
+from collections import Counter
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from io import BytesIO
+from pathlib import Path
+from urllib.parse import parse_qs, urlparse
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pytest
+
+from laneintent.config import PortalConfig
+from laneintent.data.sources import Recording
+from laneintent.data.sources.ngsim import PortalClient, download_portal, read_local
+from laneintent.data.sources.ngsim_format import NGSIM_COLUMNS, PORTAL_COLUMNS, write_ngsim_text
+from laneintent.errors import DataError, LaneintentError
+
+FEET = 0.3048
+US101_STARTS = (1118846979700, 1118846979700 + 810_000, 1118846979700 + 1_620_000)
+"""Period starts 13.5 min apart: with 15-min periods they overlap by 90 s, as on US-101."""
+
+
+def ngsim_rows(start_ms: int, seed: int, n_vehicles: int = 2, n_frames: int = 4,
+               n_lanes: int = 8) -> pd.DataFrame:
+    """NGSIM rows (feet) of one period; vehicle ids and frames restart in every period."""
+    rng = np.random.default_rng(seed)
+    vehicle = np.repeat(np.arange(1, n_vehicles + 1), n_frames)
+    frame = np.tile(np.arange(1, n_frames + 1), n_vehicles) + 10 * vehicle
+    n = len(frame)
+    return pd.DataFrame({
+        "Vehicle_ID": vehicle, "Frame_ID": frame, "Total_Frames": n_frames,
+        "Global_Time": start_ms + 100 * frame,
+        "Local_X": np.round(rng.uniform(2, 60, n), 3),
+        "Local_Y": np.round(rng.uniform(1000, 2000, n), 3),
+        "Global_X": np.round(rng.uniform(6451000, 6452000, n), 3),
+        "Global_Y": np.round(rng.uniform(1873000, 1874000, n), 3),
+        "v_Length": 14.5, "v_Width": 6.5, "v_Class": rng.integers(1, 4, n),
+        "v_Vel": np.round(rng.uniform(0, 80, n), 2), "v_Acc": np.round(rng.uniform(-5, 5, n), 2),
+        "Lane_ID": rng.integers(1, n_lanes + 1, n), "Preceding": 0, "Following": 0,
+        "Space_Headway": np.round(rng.uniform(0, 3000, n), 2),
+        "Time_Headway": np.round(rng.uniform(0, 9, n), 2),
+    })
+
+
+def portal_field(value: float) -> str:
+    """How the portal may write a number: thousands separators, quoted."""
+    text = f"{int(value):,}" if float(value).is_integer() else f"{value:,.3f}".rstrip("0")
+    return f'"{text}"' if "," in text else text
+
+
+def portal_line(row: pd.Series) -> str:
+    return ",".join(portal_field(row[c]) for c in NGSIM_COLUMNS)
+
+
+def check_recording(rec: Recording, expected: pd.DataFrame) -> None:
+    check_table(rec.table, expected)
+
+
+def check_table(table: pa.Table, expected: pd.DataFrame) -> None:
+    """``table`` equals ``expected`` (NGSIM feet, any order, no duplicates) in SI units."""
+    expected = expected.sort_values(["Vehicle_ID", "Frame_ID"]).reset_index(drop=True)
+    assert table.num_rows == len(expected)
+    assert table.column("vehicle_id").to_pylist() == expected["Vehicle_ID"].tolist()
+    assert table.column("frame").to_pylist() == expected["Frame_ID"].tolist()
+    assert table.column("global_time").to_pylist() == expected["Global_Time"].tolist()
+    for canonical, ngsim, factor in [
+        ("local_x", "Local_X", FEET), ("local_y", "Local_Y", FEET),
+        ("length", "v_Length", FEET), ("width", "v_Width", FEET), ("speed", "v_Vel", FEET),
+        ("acceleration", "v_Acc", FEET), ("space_headway", "Space_Headway", FEET),
+        ("time_headway", "Time_Headway", 1.0),
+    ]:
+        np.testing.assert_allclose(table.column(canonical).to_numpy(),
+                                   expected[ngsim].to_numpy() * factor, rtol=1e-6,
+                                   err_msg=canonical)
+    assert table.column("lane_id").to_pylist() == expected["Lane_ID"].tolist()
+    assert table.column("v_class").to_pylist() == expected["v_Class"].tolist()
+
+
+# ---------------------------------------------------------------------------------------------
+# a loopback SODA imitation
+
+
+class QuietServer(ThreadingHTTPServer):
+    daemon_threads = True
+
+    def handle_error(self, request: object, client_address: object) -> None:
+        pass  # the "drop" fault makes the handler's final flush fail, on purpose
+
+
+class FakePortal:
+    """Serves ``/resource/<dataset>.csv`` with SODA paging; faults are injected per offset.
+
+    ``faults[offset]`` is a list consumed one per request for that page: ``"503"``, ``"429"``
+    (answered with that status; 429 with ``Retry-After: 1``), ``"drop"`` (headers promise the
+    whole page, half of it is sent, then the connection is closed) or ``"short"`` (half the
+    page's lines, sent as if complete). Connection-close framing (no Content-Length: the body
+    ends where the server closes, so a cut is invisible to HTTP): ``"close"`` (the whole page),
+    ``"cut:<n>"`` (the header and the first ``n`` rows, cut at a line end) and ``"cut-row"``
+    (cut inside the last row).
+
+    ``faults["count"]`` does the same for the row count query: ``"503"``, ``"429"``,
+    ``"429-date"`` (Retry-After as an HTTP date 2 s ahead), ``"400"``, ``"garbage"`` (200, no
+    number) or ``"cut"`` (close framing, cut inside the number).
+    """
+
+    def __init__(self, lines_by_location: dict[str, list[str]]) -> None:
+        self.lines = lines_by_location
+        self.faults: dict[int | str, list[str]] = {}
+        self.requests: Counter[str] = Counter()
+        self.bad_queries: list[str] = []
+        portal = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def log_message(self, *args: object) -> None:  # keep test output quiet
+                pass
+
+            def do_GET(self) -> None:
+                portal.handle(self)
+
+        self.server = QuietServer(("127.0.0.1", 0), Handler)
+        self.url = f"http://127.0.0.1:{self.server.server_address[1]}"
+        self.thread = threading.Thread(target=self.server.serve_forever, daemon=True)
+
+    def handle(self, handler: BaseHTTPRequestHandler) -> None:
+        parsed = urlparse(handler.path)
+        query = {k: v[0] for k, v in parse_qs(parsed.query).items()}
+        where = query.get("$where", "")
+        location = where.removeprefix("location='").removesuffix("'")
+        if parsed.path != "/resource/8ect-6jqj.csv" or location not in self.lines:
+            self.bad_queries.append(handler.path)
+            return self.send(handler, 400, b'{"message": "bad query"}')
+        rows = self.lines[location]
+        if query.get("$select") == "count(*)":
+            self.requests["count"] += 1
+            answer = f'"count"\n"{len(rows):,}"\n'.encode()
+            fault = self.faults.get("count", [])
+            kind = fault.pop(0) if fault else None
+            if kind in ("503", "400"):
+                return self.send(handler, int(kind), b"no count today")
+            if kind == "429":
+                return self.send(handler, 429, b"slow down", {"Retry-After": "1"})
+            if kind == "429-date":
+                when = email.utils.formatdate(time.time() + 2.0, usegmt=True)
+                return self.send(handler, 429, b"slow down", {"Retry-After": when})
+            if kind == "garbage":
+                return self.send(handler, 200, b'"count"\n"many"\n')
+            if kind == "cut":
+                return self.send_closing(handler, answer[: len(answer) - 3])
+            return self.send(handler, 200, answer)
+        if (query.get("$select") != ",".join(PORTAL_COLUMNS) or query.get("$order") != ":id"):
+            self.bad_queries.append(handler.path)
+            return self.send(handler, 400, b'{"message": "bad query"}')
+        offset, limit = int(query["$offset"]), int(query["$limit"])
+        self.requests[f"page-{offset}"] += 1
+        header = ",".join(f'"{c}"' for c in PORTAL_COLUMNS)
+        body = "\n".join([header, *rows[offset:offset + limit]]).encode() + b"\n"
+        fault = self.faults.get(offset, [])
+        kind = fault.pop(0) if fault else None
+        if kind == "503":
+            return self.send(handler, 503, b"busy")
+        if kind == "429":
+            return self.send(handler, 429, b"slow down", {"Retry-After": "1"})
+        if kind == "short":  # a page cut at a line end, and nothing tells the client
+            lines = body.splitlines(keepends=True)
+            return self.send(handler, 200, b"".join(lines[: len(lines) // 2]))
+        if kind == "close":
+            return self.send_closing(handler, body)
+        if kind is not None and kind.startswith("cut:"):
+            lines = body.splitlines(keepends=True)
+            return self.send_closing(handler, b"".join(lines[: 1 + int(kind[4:])]))
+        if kind == "cut-row":
+            return self.send_closing(handler, body[: len(body) - 4])
+        if kind == "drop":
+            handler.send_response(200)
+            handler.send_header("Content-Type", "text/csv")
+            handler.send_header("Content-Length", str(len(body)))
+            handler.end_headers()
+            handler.wfile.write(body[: len(body) // 2])
+            handler.wfile.flush()
+            handler.close_connection = True
+            handler.connection.shutdown(socket.SHUT_RDWR)
+            return None
+        return self.send(handler, 200, body)
+
+    @staticmethod
+    def send(handler: BaseHTTPRequestHandler, status: int, body: bytes,
+             headers: dict[str, str] | None = None) -> None:
+        handler.send_response(status)
+        for key, value in (headers or {}).items():
+            handler.send_header(key, value)
+        handler.send_header("Content-Type", "text/csv")
+        handler.send_header("Content-Length", str(len(body)))
+        handler.end_headers()
+        handler.wfile.write(body)
+
+    @staticmethod
+    def send_closing(handler: BaseHTTPRequestHandler, body: bytes) -> None:
+        """Connection-close framing: no Content-Length, the body ends where the server closes."""
+        handler.send_response(200)
+        handler.send_header("Content-Type", "text/csv")
+        handler.send_header("Connection", "close")
+        handler.end_headers()
+        handler.wfile.write(body)
+        handler.wfile.flush()
+        handler.close_connection = True
+
+    def __enter__(self) -> FakePortal:
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.server.shutdown()
+        self.server.server_close()
+
+
+def us101_portal_data() -> tuple[list[pd.DataFrame], list[str]]:
+    """Three periods of US-101 rows, portal-formatted, with exact duplicates, shuffled."""
+    periods = [ngsim_rows(start, seed) for seed, start in enumerate(US101_STARTS)]
+    all_rows = pd.concat(periods, ignore_index=True)
+    lines = [portal_line(row) for _, row in all_rows.iterrows()]
+    # Exact duplicates, as in the real export: some rows again, one of them twice more.
+    duplicates = [lines[i] for i in (0, 5, 9, 13, 22, 22, 22)]
+    order = np.random.default_rng(42).permutation(len(lines) + len(duplicates))
+    served = [(lines + duplicates)[i] for i in order]
+    return periods, served
+
+
+@pytest.fixture
+def portal_data() -> tuple[list[pd.DataFrame], list[str]]:
+    return us101_portal_data()
+
+
+def config_for(url: str, cache: Path, **overrides: object) -> PortalConfig:
+    settings: dict[str, object] = dict(base_url=url, page_size=7, max_retries=3, backoff_s=0.0,
+                                       timeout_s=5.0, cache_dir=str(cache))
+    settings.update(overrides)
+    return PortalConfig(**settings)  # type: ignore[arg-type]
+
+
+def test_portal_download_pages_retries_dedupes_and_splits(tmp_path: Path, portal_data) -> None:
+    periods, served = portal_data
+    assert any('"1,118,846,' in line for line in served)  # comma-formatted numbers
+    assert len(served) == 31  # 24 rows + 7 duplicates: pages of 7 at 0, 7, 14, 21, 28
+    with FakePortal({"us-101": served}) as portal:
+        portal.faults = {7: ["503", "429"], 14: ["drop"], 28: ["drop", "503"]}
+        sleeps: list[float] = []
+        client = PortalClient(config_for(portal.url, tmp_path / "cache"), sleep=sleeps.append)
+        recordings = list(download_portal("us101", client.config, client))
+        assert portal.bad_queries == []
+        assert portal.requests == {"count": 1, "page-0": 1, "page-7": 3, "page-14": 2,
+                                   "page-21": 1, "page-28": 3}
+        assert sleeps == [0.0, 1.0, 0.0, 0.0, 0.0]  # the 429 asked to wait 1 s
+        assert [r.recording for r in recordings] == ["0750am-0805am", "0805am-0820am",
+                                                     "0820am-0835am"]
+        for rec, expected in zip(recordings, periods, strict=True):
+            check_recording(rec, expected)
+            assert rec.site == "us101"
+        assert sum(r.repairs["duplicate_rows_dropped"] for r in recordings) == 7
+        assert [r.repairs["duplicate_rows_dropped"] for r in recordings] == [2, 2, 3]
+        pages = sorted(p.name for p in (tmp_path / "cache" / "us101").iterdir())
+        assert pages == ["page-0.csv", "page-14.csv", "page-21.csv", "page-28.csv",
+                         "page-7.csv", "query.json"]
+
+        # A rerun reuses every cached page: only the row count is asked again.
+        portal.requests.clear()
+        again = list(download_portal("us101", client.config,
+                                     PortalClient(client.config, sleep=sleeps.append)))
+        assert portal.requests == {"count": 1}
+        for rec, expected in zip(again, periods, strict=True):
+            check_recording(rec, expected)
+
+        # Interrupted after two pages: only the missing pages are fetched.
+        for name in ("page-14.csv", "page-21.csv", "page-28.csv"):
+            (tmp_path / "cache" / "us101" / name).unlink()
+        portal.requests.clear()
+        resumed = list(download_portal("us101", client.config,
+                                       PortalClient(client.config, sleep=sleeps.append)))
+        assert portal.requests == {"count": 1, "page-14": 1, "page-21": 1, "page-28": 1}
+        assert [r.table for r in resumed] == [r.table for r in recordings]
+
+
+def test_page_arriving_short_is_fetched_again(tmp_path: Path, portal_data) -> None:
+    periods, served = portal_data
+    with FakePortal({"us-101": served}) as portal:
+        portal.faults = {7: ["short", "short"]}
+        recordings = list(download_portal("us101", config_for(portal.url, tmp_path)))
+        assert portal.requests["page-7"] == 3
+        for rec, expected in zip(recordings, periods, strict=True):
+            check_recording(rec, expected)
+        portal.faults = {0: ["short"] * 10}
+        (tmp_path / "us101" / "page-0.csv").unlink()
+        with pytest.raises(LaneintentError, match=r"the page at offset 0 keeps arriving short "
+                                                  r"\(3 of 7 rows\)"):
+            list(download_portal("us101", config_for(portal.url, tmp_path)))
+
+
+def test_cache_of_another_page_size_is_not_reused(tmp_path: Path, portal_data) -> None:
+    _, served = portal_data
+    with FakePortal({"us-101": served}) as portal:
+        list(download_portal("us101", config_for(portal.url, tmp_path)))
+        portal.requests.clear()
+        recordings = list(download_portal("us101", config_for(portal.url, tmp_path,
+                                                              page_size=20)))
+        assert portal.requests == {"count": 1, "page-0": 1, "page-20": 1}
+        assert sorted(p.name for p in (tmp_path / "us101").iterdir()) == [
+            "page-0.csv", "page-20.csv", "query.json"]
+        assert len(recordings) == 3
+
+
+def test_persistent_503_gives_up_after_max_retries(tmp_path: Path, portal_data) -> None:
+    _, served = portal_data
+    with FakePortal({"us-101": served}) as portal:
+        portal.faults = {7: ["503"] * 10}
+        sleeps: list[float] = []
+        config = config_for(portal.url, tmp_path, max_retries=3, backoff_s=0.5)
+        with pytest.raises(LaneintentError) as info:
+            list(download_portal("us101", config, PortalClient(config, sleep=sleeps.append)))
+        assert str(info.value) == (f"giving up on {portal.url}/resource/8ect-6jqj.csv after 4 "
+                                   "attempts: HTTP 503")
+        assert sleeps == [0.5, 1.0, 2.0]  # exponential backoff
+        assert portal.requests["page-7"] == 4
+        assert not (tmp_path / "us101" / "page-7.csv").exists()
+        assert not list((tmp_path / "us101").glob(".page-*"))  # no partial page left
+
+
+def test_http_client_error_is_not_retried(tmp_path: Path, portal_data) -> None:
+    _, served = portal_data
+    with FakePortal({"i-80": served}) as portal:
+        sleeps: list[float] = []
+        config = config_for(portal.url, tmp_path)
+        with pytest.raises(LaneintentError, match=r"portal answered HTTP 400 for .*bad query"):
+            list(download_portal("us101", config, PortalClient(config, sleep=sleeps.append)))
+        assert sleeps == []
+
+
+def test_unreachable_portal_is_one_line_error_without_retries(tmp_path: Path) -> None:
+    with socket.socket() as probe:  # a port that was free a moment ago: nothing listens
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    url = f"http://127.0.0.1:{port}"
+    sleeps: list[float] = []
+    config = config_for(url, tmp_path, backoff_s=30.0)
+    with pytest.raises(LaneintentError) as info:
+        list(download_portal("us101", config, PortalClient(config, sleep=sleeps.append)))
+    message = str(info.value)
+    assert message.startswith(f"cannot reach {url}/resource/8ect-6jqj.csv: ")
+    assert "\n" not in message and len(message) < 300
+    assert sleeps == []
+
+
+def test_period_split_needs_recognisable_periods(tmp_path: Path) -> None:
+    # Two periods only, neither at a known US-101 start: cannot be placed.
+    rows = pd.concat([ngsim_rows(1_200_000_000_000, 0), ngsim_rows(1_200_000_900_000, 1)])
+    lines = [portal_line(r) for _, r in rows.iterrows()]
+    with (FakePortal({"us-101": lines}) as portal,
+          pytest.raises(DataError, match=r"column 'Global_Time': us101: rows fall into 2 periods")):
+        list(download_portal("us101", config_for(portal.url, tmp_path)))
+
+
+# ---------------------------------------------------------------------------------------------
+# local files
+
+
+I80 = {"0400-0415": 1113433200000, "0500-0515": 1113436800000, "0515-0530": 1113437700000}
+
+
+def write_i80_texts(directory: Path) -> dict[str, pd.DataFrame]:
+    directory.mkdir(parents=True, exist_ok=True)
+    out = {}
+    for seed, (recording, start) in enumerate(I80.items()):
+        rows = ngsim_rows(start, seed, n_vehicles=3, n_lanes=7)
+        write_ngsim_text(rows, directory / f"trajectories-{recording}.txt")
+        out[recording] = rows
+    return out
+
+
+def test_local_directory_of_text_files(tmp_path: Path) -> None:
+    expected = write_i80_texts(tmp_path / "data" / "i80")
+    (tmp_path / "data" / "notes.md").write_text("not data")
+    recordings = list(read_local(tmp_path / "data", "i80"))
+    assert [r.recording for r in recordings] == list(I80)
+    for rec in recordings:
+        check_recording(rec, expected[rec.recording])
+        assert rec.repairs == {"duplicate_rows_dropped": 0}
+    single = list(read_local(tmp_path / "data" / "i80" / "trajectories-0500-0515.txt", "i80"))
+    assert [r.recording for r in single] == ["0500-0515"]
+
+
+def zip_bytes(members: dict[str, bytes]) -> bytes:
+    buffer = BytesIO()
+    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
+        for name, data in members.items():
+            archive.writestr(name, data)
+    return buffer.getvalue()
+
+
+def test_local_site_zip_with_nested_zip(tmp_path: Path) -> None:
+    texts = tmp_path / "texts"
+    expected = write_i80_texts(texts)
+    inner = zip_bytes({"trajectories-0515-0530.txt":
+                       (texts / "trajectories-0515-0530.txt").read_bytes()})
+    members = {
+        f"I-80-Emeryville-CA/vehicle-trajectory-data/{r}/trajectories-{r}.txt":
+            (texts / f"trajectories-{r}.txt").read_bytes() for r in ("0400-0415", "0500-0515")}
+    members["I-80-Emeryville-CA/vehicle-trajectory-data/0515pm-0530pm.zip"] = inner
+    members["I-80-Emeryville-CA/README.txt"] = b"readme"
+    site_zip = tmp_path / "downloads" / "I-80-Emeryville-CA.zip"
+    site_zip.parent.mkdir()
+    site_zip.write_bytes(zip_bytes(members))
+    recordings = list(read_local(site_zip.parent, "i80"))
+    assert [r.recording for r in recordings] == list(I80)
+    for rec in recordings:
+        check_recording(rec, expected[rec.recording])
+    # Nothing for the other site in there.
+    with pytest.raises(DataError, match=r"nothing for us101 here: expected "
+                                        r"trajectories-0750am-0805am.txt"):
+        list(read_local(site_zip.parent, "us101"))
+
+
+def test_bad_value_inside_a_zip_names_the_member_and_line(tmp_path: Path) -> None:
+    texts = tmp_path / "texts"
+    write_i80_texts(texts)
+    lines = (texts / "trajectories-0400-0415.txt").read_text().splitlines()
+    lines[4] = lines[4].replace(" 6.5 ", " wide ", 1)
+    member = "I-80/trajectories-0400-0415.txt"
+    site_zip = tmp_path / "I-80-Emeryville-CA.zip"
+    site_zip.write_bytes(zip_bytes({member: ("\n".join(lines) + "\n").encode()}))
+    with pytest.raises(DataError) as info:
+        list(read_local(site_zip, "i80"))
+    assert str(info.value) == (f"{site_zip}:{member}, row 5, column 'v_Width': not a number: "
+                               "'wide'")
+
+
+def test_local_portal_csv_export_of_several_locations(tmp_path: Path, portal_data) -> None:
+    periods, served = portal_data
+    i80_rows = ngsim_rows(1113433200000, 7, n_lanes=7)
+    other = [portal_line(r) + ",i-80" for _, r in i80_rows.iterrows()]
+    header = ",".join([*PORTAL_COLUMNS, "location"])
+    lines = [line + ",us-101" for line in served] + other
+    export = tmp_path / "Next_Generation_Simulation__NGSIM__Vehicle_Trajectories.csv"
+    export.write_text(header + "\n" + "\n".join(lines) + "\n")
+    (tmp_path / "lane_geometry.csv").write_text("lane,left,right\n1,0.5,3.9\n")  # skipped
+    recordings = list(read_local(tmp_path, "us101"))
+    assert [r.recording for r in recordings] == ["0750am-0805am", "0805am-0820am",
+                                                 "0820am-0835am"]
+    for rec, expected in zip(recordings, periods, strict=True):
+        check_recording(rec, expected)
+    assert [r.repairs["duplicate_rows_dropped"] for r in recordings] == [2, 2, 3]
+    # The i-80 rows: one period, at a known I-80 start.
+    i80 = list(read_local(export, "i80"))
+    assert [r.recording for r in i80] == ["0400-0415"]
+
+
+def test_text_files_win_over_portal_rows(tmp_path: Path, portal_data) -> None:
+    periods, served = portal_data
+    header = ",".join([*PORTAL_COLUMNS, "location"])
+    (tmp_path / "export.csv").write_text(
+        header + "\n" + "\n".join(line + ",us-101" for line in served) + "\n")
+    own = ngsim_rows(US101_STARTS[1], 99, n_vehicles=1)
+    write_ngsim_text(own, tmp_path / "trajectories-0805am-0820am.txt")
+    recordings = {r.recording: r for r in read_local(tmp_path, "us101")}
+    assert list(recordings) == ["0750am-0805am", "0805am-0820am", "0820am-0835am"]
+    check_recording(recordings["0750am-0805am"], periods[0])
+    check_recording(recordings["0805am-0820am"], own)  # the text file, not the portal rows
+    check_recording(recordings["0820am-0835am"], periods[2])
+
+
+def test_leftover_partial_page_is_removed(tmp_path: Path, portal_data) -> None:
+    _, served = portal_data
+    with FakePortal({"us-101": served}) as portal:
+        config = config_for(portal.url, tmp_path)
+        list(download_portal("us101", config))
+        leftover = tmp_path / "us101" / ".page-7.csv.abc.tmp"
+        leftover.write_text("half a page")
+        (tmp_path / "us101" / "page-7.csv").unlink()
+        portal.requests.clear()
+        assert len(list(download_portal("us101", config))) == 3
+        assert portal.requests == {"count": 1, "page-7": 1}
+        assert not leftover.exists()
+
+
+def test_local_path_errors(tmp_path: Path) -> None:
+    with pytest.raises(DataError, match=r"download\.path does not exist"):
+        list(read_local(tmp_path / "missing", "us101"))
+    (tmp_path / "readme.txt").write_text("hello")
+    with pytest.raises(DataError, match=rf"^{tmp_path}: nothing for us101 here"):
+        list(read_local(tmp_path, "us101"))
+    (tmp_path / "broken.zip").write_bytes(b"PK not really")
+    with pytest.raises(DataError, match=r"broken\.zip: not a readable zip file"):
+        list(read_local(tmp_path, "us101"))
+

@@ -1,0 +1,352 @@
+"""SUMO source: network geometry, FCD → NGSIM conversion, and short simulated scenes."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pytest
+
+from laneintent.config import SimConfig, parse_section
+from laneintent.data.lanechanges import LEFT, RIGHT, find_lane_changes
+from laneintent.data.schema import FEET, TRAJECTORY_SCHEMA, validate_trajectories
+from laneintent.data.sites import RECORDINGS, US101_AUX_SPAN, sim_geometry
+from laneintent.data.sources.sim import (
+    fcd_to_ngsim,
+    find_sumo_binary,
+    lane_ids_from_position,
+    recording_seeds,
+    simulate_site,
+)
+from laneintent.data.sources.sumo_network import (
+    SPEED_LIMIT_M_S,
+    RoadLayout,
+    build_network,
+    lane_centres,
+    write_bottleneck,
+)
+from laneintent.data.stats import trajectory_figures
+from laneintent.errors import ConfigError
+
+SCENE = SimConfig(duration_s=40.0, warmup_s=25.0)
+"""A short scene: defaults except the durations."""
+
+
+# ---------------------------------------------------------------------------------------------
+# lane ids from positions
+
+
+def test_lane_id_is_the_lane_holding_the_centre() -> None:
+    g = sim_geometry("us101")  # borders 0.55 + 3.35 k, lane 6 (aux) over 157.6..441.5
+    x = np.array([1.0, 3.89, 3.91, 17.0, 19.0, 19.0, 19.0])
+    y = np.array([50.0, 50.0, 50.0, 50.0, 300.0, 300.0, 300.0])
+    assert lane_ids_from_position(x, y, g).tolist() == [1, 1, 2, 5, 6, 6, 6]
+
+
+def test_lane_id_on_a_shared_border_goes_right() -> None:
+    g = sim_geometry("i80")
+    border = g.lane(2).left
+    assert lane_ids_from_position(np.array([border]), np.array([100.0]), g).tolist() == [2]
+
+
+def test_lane_id_outside_the_road_is_the_outer_lane() -> None:
+    g = sim_geometry("i80")
+    x = np.array([-0.5, 30.0, 30.0])
+    y = np.array([100.0, 100.0, 400.0])  # lane 7 (ramp) exists up to 243.2 only
+    assert lane_ids_from_position(x, y, g).tolist() == [1, 7, 6]
+
+
+def test_us101_ramp_strip_is_lane_7_before_and_lane_8_after_the_auxiliary_lane() -> None:
+    g = sim_geometry("us101")
+    ramp_x = (g.lane(7).left + g.lane(7).right) / 2
+    x = np.full(4, ramp_x)
+    y = np.array([10.0, US101_AUX_SPAN[0] - 1, US101_AUX_SPAN[1] + 1, 600.0])
+    assert lane_ids_from_position(x, y, g).tolist() == [7, 7, 8, 8]
+    # Where the auxiliary lane is absent its strip belongs to the nearer existing lane.
+    gap = np.array([g.lane(5).right + 0.3, g.lane(7).left - 0.3])
+    assert lane_ids_from_position(gap, np.array([100.0, 100.0]), g).tolist() == [5, 7]
+    assert lane_ids_from_position(gap, np.array([500.0, 500.0]), g).tolist() == [5, 8]
+
+
+# ---------------------------------------------------------------------------------------------
+# network
+
+
+@pytest.mark.parametrize("site", ["us101", "i80"])
+def test_network_lanes_lie_on_the_site_geometry(site: str, tmp_path: Path) -> None:
+    g = sim_geometry(site)
+    net, routes = build_network(site, g, RoadLayout(), tmp_path, find_sumo_binary("netconvert"))
+    centres = lane_centres(net)
+    expected = np.array([(lane.left + lane.right) / 2 for lane in g.lanes])
+    for edge, lanes in centres.items():
+        if edge in ("ramp", "off"):
+            continue
+        for y0, y1, _, _ in lanes:
+            assert y0 == pytest.approx(y1, abs=1e-6)  # straight along x
+            assert np.abs(expected + y0).min() < 0.01  # on a lane centre of the geometry
+    n_main = 5 if site == "us101" else 6
+    assert len(centres["up"]) == n_main
+    assert any(edges[0] == "ramp" for edges in routes.edges.values())
+
+
+def test_us101_ramps_cross_into_the_auxiliary_strip_where_the_lanes_switch(
+        tmp_path: Path) -> None:
+    import xml.etree.ElementTree as ET
+
+    g = sim_geometry("us101")
+    net, _ = build_network("us101", g, RoadLayout(), tmp_path,
+                           find_sumo_binary("netconvert"))
+    shapes = {lane.get("id"): [tuple(map(float, p.split(","))) for p in lane.get("shape").split()]
+              for lane in ET.parse(net).getroot().iter("lane")}
+    border = g.lane(7).left  # between the auxiliary lane's strip and the ramp strip
+    for lane_id, switch in (("ramp_0", US101_AUX_SPAN[0]), ("off_0", US101_AUX_SPAN[1])):
+        xs = np.array([p[0] for p in shapes[lane_id]])
+        lateral = -np.array([p[1] for p in shapes[lane_id]])
+        inside = (xs > switch - 40) & (xs < switch + 40)
+        assert np.interp(switch, xs[inside], lateral[inside]) == pytest.approx(border, abs=0.05)
+
+
+# ---------------------------------------------------------------------------------------------
+# FCD conversion
+
+
+def _fcd(rows: list[tuple[float, str, float, float, float, str]]) -> pd.DataFrame:
+    t, vid, x, y, speed, vtype = zip(*rows, strict=True)
+    return pd.DataFrame({
+        "timestep_time": t, "vehicle_id": vid, "vehicle_x": x, "vehicle_y": y,
+        "vehicle_speed": np.array(speed, dtype=np.float32),
+        "vehicle_acceleration": np.zeros(len(t), dtype=np.float32), "vehicle_type": vtype,
+    })
+
+
+def test_fcd_rows_become_ngsim_rows_in_feet() -> None:
+    g = sim_geometry("us101")
+    lane3 = -(g.lane(3).left + g.lane(3).right) / 2
+    fcd = _fcd([
+        # warmup ends at 10 s; "b" enters first, "a" is ahead of it in lane 3
+        (9.9, "a", 100.0, lane3, 20.0, "c2s0"),  # before the recording: dropped
+        (10.0, "b", 50.0, lane3, 10.0, "c3s1"),
+        (10.0, "a", 102.0, lane3, 20.0, "c2s0"),
+        (10.1, "a", 104.0, lane3, 20.0, "c2s0"),
+        (10.1, "b", 51.0, lane3, 10.0, "c3s1"),
+        (10.1, "c", -5.0, lane3, 20.0, "c1s0"),  # upstream of the section: dropped
+        (10.2, "a", 645.0, lane3, 20.0, "c2s0"),  # past its end: dropped
+    ])
+    config = replace(SimConfig(), tracking_noise=False)
+    rows = fcd_to_ngsim(fcd, g, config, warmup_s=10.0, noise_seed=0, start_ms=1_000_000,
+                        origin_ft=(0.0, 0.0))
+    assert rows["Vehicle_ID"].tolist() == [1, 1, 2, 2]  # "a" and "b" both appear at 10.0 s
+    assert rows["Frame_ID"].tolist() == [1, 2, 1, 2]
+    assert rows["Global_Time"].tolist() == [1_000_000, 1_000_100, 1_000_000, 1_000_100]
+    assert rows["Total_Frames"].tolist() == [2, 2, 2, 2]
+    assert rows["Lane_ID"].tolist() == [3, 3, 3, 3]
+    assert rows["Local_Y"].iloc[0] == pytest.approx(102.0 / FEET, abs=1e-3)
+    assert rows["Local_X"].iloc[0] == pytest.approx(-lane3 / FEET, abs=1e-3)
+    assert rows["v_Class"].tolist() == [2, 2, 3, 3]
+    assert rows["v_Length"].iloc[2] == pytest.approx(16.5 / FEET, abs=0.01)
+    assert rows["v_Vel"].iloc[0] == pytest.approx(20.0 / FEET, abs=0.01)
+    # "b" (id 2) follows "a" (id 1): front-to-front 52 m, 5.2 s at 10 m/s.
+    assert rows["Preceding"].tolist() == [0, 0, 1, 1]
+    assert rows["Following"].tolist() == [2, 2, 0, 0]
+    assert rows["Space_Headway"].iloc[2] == pytest.approx(52.0 / FEET, abs=0.01)
+    assert rows["Time_Headway"].iloc[2] == pytest.approx(5.2, abs=0.01)
+    assert rows["Space_Headway"].iloc[0] == 0.0
+
+
+@pytest.mark.parametrize("speed, expected_s", [(0.0102, 9999.99), (0.005, 9999.99), (0.0, 9999.99),
+                                               (0.05, 2600.0)])
+def test_a_crawling_follower_gets_at_most_ngsims_no_headway_time(speed: float,
+                                                                  expected_s: float) -> None:
+    # 130 m behind at 0.0102 m/s is 12745 s; NGSIM's ceiling (and the loader's plausibility
+    # range) is 9999.99 s, which a 600 s recording's queue exceeded before this cap.
+    g = sim_geometry("us101")
+    lane3 = -(g.lane(3).left + g.lane(3).right) / 2
+    fcd = _fcd([(10.0, "a", 180.0, lane3, 0.0, "c2s0"), (10.0, "b", 50.0, lane3, speed, "c2s0")])
+    config = replace(SimConfig(), tracking_noise=False)
+    rows = fcd_to_ngsim(fcd, g, config, warmup_s=10.0, noise_seed=0, start_ms=1_000_000,
+                        origin_ft=(0.0, 0.0))
+    follower = rows.loc[rows["Preceding"] == 1, "Time_Headway"]
+    assert follower.tolist() == [pytest.approx(expected_s, abs=0.01)]
+
+
+def test_recording_seeds_differ_per_site_and_recording() -> None:
+    seeds = {recording_seeds(0, site, k) for site in ("us101", "i80") for k in range(3)}
+    assert len(seeds) == 6
+    assert recording_seeds(0, "us101", 1) == recording_seeds(0, "us101", 1)
+    assert recording_seeds(1, "us101", 1) != recording_seeds(0, "us101", 1)
+
+
+def test_config_rejects_a_demand_list_of_the_wrong_length() -> None:
+    with pytest.raises(ConfigError, match="demand_veh_per_h"):
+        parse_section(SimConfig, {"demand_veh_per_h": [5000.0, 6000.0]}, "download.sim")
+    with pytest.raises(ConfigError, match="bottleneck_speed_m_s"):
+        parse_section(SimConfig, {"bottleneck_speed_m_s": [10.0]}, "download.sim")
+
+
+def test_bottleneck_sign_holds_every_exit_lane_at_the_speed(tmp_path: Path) -> None:
+    import xml.etree.ElementTree as ET
+
+    path = tmp_path / "b.add.xml"
+    assert write_bottleneck(path, "us101", 4.0)
+    sign = ET.parse(path).getroot().find("variableSpeedSign")
+    assert sign is not None
+    assert sign.get("lanes") == "exit_0 exit_1 exit_2 exit_3 exit_4"
+    steps = sign.findall("step")
+    assert [(s.get("time"), float(s.get("speed", "nan"))) for s in steps] == [("0", 4.0)]
+    # At or above the posted limit there is no bottleneck: no file.
+    assert not write_bottleneck(tmp_path / "none.add.xml", "i80", SPEED_LIMIT_M_S)
+    assert not (tmp_path / "none.add.xml").exists()
+
+
+@pytest.mark.slow
+def test_bottleneck_queues_only_its_recording(tmp_path: Path) -> None:
+    free = replace(SCENE, duration_s=30.0, warmup_s=50.0, bottleneck_speed_m_s=(30.0,) * 3)
+    queued = replace(free, bottleneck_speed_m_s=(30.0, 30.0, 2.0))
+    a = list(simulate_site("i80", free, seed=3, workdir=tmp_path / "free"))
+    b = list(simulate_site("i80", queued, seed=3, workdir=tmp_path / "queued"))
+    assert a[0].table.equals(b[0].table) and a[1].table.equals(b[1].table)
+    geometry = sim_geometry("i80")
+    speed_free = trajectory_figures(a[2].table, geometry)["speed_mean_m_s"]
+    speed_queued = trajectory_figures(b[2].table, geometry)["speed_mean_m_s"]
+    assert speed_free > 20.0
+    assert speed_queued < speed_free - 3.0
+
+
+# ---------------------------------------------------------------------------------------------
+# simulated scenes
+
+
+@pytest.fixture(scope="module", params=["us101", "i80"])
+def scene(request, tmp_path_factory) -> tuple[str, list]:
+    site = request.param
+    workdir = tmp_path_factory.mktemp(f"sim_{site}")
+    return site, list(simulate_site(site, SCENE, seed=0, workdir=workdir))
+
+
+@pytest.mark.slow
+def test_scene_tables_hold_the_schema_and_lane_ids(scene) -> None:
+    site, recordings = scene
+    g = sim_geometry(site)
+    assert [r.recording for r in recordings] == list(RECORDINGS[site])
+    lanes_seen: set[int] = set()
+    for rec in recordings:
+        assert rec.table.schema.equals(TRAJECTORY_SCHEMA)
+        validate_trajectories(rec.table, "scene", g.lane_ids)
+        frame = rec.table.column("frame").to_numpy()
+        assert frame.min() == 1 and frame.max() == SCENE.duration_s * 10
+        lane = rec.table.column("lane_id").to_numpy()
+        y = rec.table.column("local_y").to_numpy()
+        assert y.min() >= -2.0 and y.max() <= g.length + 2.0  # noise may nudge the ends
+        for lane_id in np.unique(lane):
+            spec = g.lane(int(lane_id))
+            here = np.clip(y[lane == lane_id], 0.0, g.length)
+            assert here.min() >= spec.start and here.max() <= spec.end, lane_id
+        lanes_seen |= set(np.unique(lane).tolist())
+        assert rec.repairs["duplicate_rows_dropped"] == 0
+        assert rec.figures["sim_wall_s"] > 0 and rec.figures["vehicles_inserted"] > 0
+    assert lanes_seen == set(g.lane_ids)  # ramps and auxiliary lane are used
+
+
+@pytest.mark.slow
+def test_scene_lane_ids_follow_the_true_position_not_the_noise(scene) -> None:
+    site, recordings = scene
+    g = sim_geometry(site)
+    for rec in recordings:
+        x = rec.table.column("local_x").to_numpy()
+        y = rec.table.column("local_y").to_numpy()
+        lane = rec.table.column("lane_id").to_numpy()
+        from_noisy = lane_ids_from_position(x, y, g)
+        # The border rule on the noisy Local_X agrees except where the tracker's drift carries
+        # a vehicle near a border across it: a few rows, never most.
+        agree = np.mean(lane == from_noisy)
+        assert 0.97 < agree < 1.0
+        off = lane != from_noisy
+        borders = np.array(sorted({b for ln in g.lanes for b in (ln.left, ln.right)}))
+        near = np.min(np.abs(x[off, None] - borders[None, :]), axis=1)
+        assert np.median(near) < 0.6
+
+
+@pytest.mark.slow
+def test_noise_moves_lanes_reads_lane_ids_off_the_noisy_position(tmp_path: Path) -> None:
+    config = replace(SCENE, duration_s=20.0, warmup_s=20.0, noise_moves_lanes=True)
+    g = sim_geometry("i80")
+    for rec in simulate_site("i80", config, seed=3, workdir=tmp_path):
+        x = rec.table.column("local_x").to_numpy()
+        y = rec.table.column("local_y").to_numpy()
+        np.testing.assert_array_equal(rec.table.column("lane_id").to_numpy(),
+                                      lane_ids_from_position(x, y, g))
+
+
+@pytest.mark.slow
+def test_scene_lane_keepers_wander_and_positions_are_noisy(scene) -> None:
+    _, recordings = scene
+    table = pa.concat_tables([r.table for r in recordings])
+    vehicle = table.column("vehicle_id").to_numpy() + 10_000 * np.repeat(
+        np.arange(len(recordings)), [r.table.num_rows for r in recordings])
+    x = table.column("local_x").to_numpy()
+    lane = table.column("lane_id").to_numpy()
+    frame = pd.DataFrame({"v": vehicle, "x": x, "lane": lane})
+    per_vehicle = frame.groupby("v").agg(std=("x", "std"), lanes=("lane", "nunique"),
+                                         n=("x", "size"))
+    keepers = per_vehicle[(per_vehicle.lanes == 1) & (per_vehicle.n >= 50)]
+    # Neither pinned to the lane centre (0) nor drifting across the lane.
+    assert 0.15 < keepers["std"].median() < 0.6
+    # The tracking noise is smooth: the lateral velocity differentiated from the track stays as
+    # small as on real roads (real US-101 lane keepers: median |v_y| 0.09 m/s), where white
+    # jitter of a few centimetres would give ~1 m/s.
+    same = np.diff(vehicle) == 0
+    v_y = np.abs(np.diff(x))[same & (np.diff(lane) == 0)] / 0.1
+    assert 0.03 < np.median(v_y) < 0.2
+    assert np.median(np.abs(np.diff(x))[same]) > 0.0  # but positions do move
+
+
+@pytest.mark.slow
+def test_scene_lane_changes_occur_and_are_gradual(scene) -> None:
+    from scipy.ndimage import median_filter
+
+    site, recordings = scene
+    g = sim_geometry(site)
+    width = g.lane(1).width
+    complete = spread = usable = 0
+    directions: set[int] = set()
+    for rec in recordings:
+        t = rec.table
+        vehicle = t.column("vehicle_id").to_numpy()
+        x = t.column("local_x").to_numpy()
+        events = find_lane_changes(vehicle, t.column("frame").to_numpy(),
+                                   t.column("lane_id").to_numpy(), g.interim_lanes)
+        directions |= set(events.direction.tolist())
+        for row, vid, direction in zip(events.row, events.vehicle_id, events.direction,
+                                       strict=True):
+            lo, hi = row - 40, row + 40  # +-4 s around the crossing frame
+            if lo < 0 or hi >= len(vehicle) or vehicle[lo] != vid or vehicle[hi] != vid:
+                continue
+            usable += 1
+            smooth = median_filter(x[lo:hi + 1], size=5, mode="nearest")
+            moved = np.median(smooth[70:]) - np.median(smooth[:10])
+            if abs(moved) < 0.6 * width:
+                continue  # touched the border and stayed near it: not a full change
+            complete += 1
+            assert np.sign(moved) == (-1 if direction == LEFT else 1)
+            # Within the second around the crossing the vehicle covers well under the whole
+            # move: the lateral motion is spread over seconds, not a jump.
+            if abs(smooth[45] - smooth[35]) < 0.6 * abs(moved):
+                spread += 1
+    assert usable >= 10
+    assert complete >= 0.75 * usable
+    assert spread == complete
+    assert LEFT in directions and (site == "i80" or RIGHT in directions)
+
+
+@pytest.mark.slow
+def test_same_seed_same_tables_other_seed_other_tables(tmp_path: Path) -> None:
+    config = replace(SCENE, duration_s=10.0, warmup_s=10.0)
+    first = [r.table for r in simulate_site("i80", config, seed=7, workdir=tmp_path / "a")]
+    again = [r.table for r in simulate_site("i80", config, seed=7, workdir=tmp_path / "b")]
+    other = [r.table for r in simulate_site("i80", config, seed=8, workdir=tmp_path / "c")]
+    assert all(a.equals(b) for a, b in zip(first, again, strict=True))
+    assert not any(a.equals(c) for a, c in zip(first, other, strict=True))
+

@@ -1,0 +1,62 @@
+"""Fidelity measures read the right features; the comparison's numbers by hand."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from laneintent.data.labels import LCL, LCR, LK
+from laneintent.data.schema import FEATURE_NAMES
+from laneintent.data.windows.io import WindowSet
+from laneintent.evaluation.fidelity import compare, fidelity_report, window_measures
+
+
+def _windows() -> WindowSet:
+    labels = np.array([LK, LK, LCL, LCL, LCR])
+    ttlc = np.array([6.0, 6.0, 0.5, 2.5, 1.0])
+    seq = np.zeros((5, 20, 36), np.float32)
+    f = FEATURE_NAMES.index
+    seq[:, -1, f("y")] = [0.1, -0.3, -1.2, -0.2, 0.9]
+    seq[:, -1, f("d_y")] = [0.5, -0.25, -0.9, 0.1, 0.8]
+    seq[:, -1, f("v_y")] = [-0.05, 0.2, -0.8, -0.1, 0.6]
+    seq[:, -1, f("v_x")] = [10.0, 12.0, 14.0, 16.0, 18.0]
+    seq[:, -1, f("preceding_dx")] = [25.0, 100.0, 40.0, 100.0, 12.0]
+    seq[:, 0, f("v_y")] = 9.0  # an older step: never read
+    return WindowSet(seq, np.zeros((5, 7), np.float32), labels, ttlc, np.array(list("abcde")),
+                     np.full(5, "us101"))
+
+
+def test_window_measures_read_the_last_step_per_class_and_ttlc_bin() -> None:
+    m = window_measures(_windows(), synthetic_ahead_m=100.0)
+    np.testing.assert_allclose(m["lk_abs_v_y"], [0.05, 0.2], rtol=1e-6)
+    np.testing.assert_allclose(m["lk_abs_lateral_displacement"], [0.1, 0.3], rtol=1e-6)
+    np.testing.assert_allclose(m["lk_abs_lane_offset"], [0.5, 0.25], rtol=1e-6)
+    np.testing.assert_allclose(m["lc_left_abs_v_y_ttlc_0_1"], [0.8], rtol=1e-6)
+    np.testing.assert_allclose(m["lc_left_abs_v_y_ttlc_2_3"], [0.1], rtol=1e-6)
+    assert len(m["lc_left_abs_v_y_ttlc_1_2"]) == 0
+    # TTLC 1.0 lies in (0, 1], not (1, 2].
+    np.testing.assert_allclose(m["lc_right_abs_lateral_displacement_ttlc_0_1"], [0.9],
+                               rtol=1e-6)
+    np.testing.assert_allclose(m["speed"], [10, 12, 14, 16, 18])
+    np.testing.assert_allclose(m["space_headway"], [25.0, 40.0, 12.0])  # synthetic 100 m out
+
+
+def test_compare_quantiles_ratios_and_distances() -> None:
+    sim = {"a": np.arange(0.0, 11.0), "b": np.array([]), "only_sim": np.ones(3)}
+    real = {"a": np.arange(0.0, 11.0) + 2.0, "b": np.ones(4)}
+    out = compare(sim, real)
+    assert set(out) == {"a", "b"}
+    a = out["a"]
+    assert a["simulated"] == {"p10": 1.0, "p50": 5.0, "p90": 9.0}
+    assert a["real"] == {"p10": 3.0, "p50": 7.0, "p90": 11.0}
+    assert a["ratio_p50"] == pytest.approx(5 / 7, abs=1e-3)
+    assert a["wasserstein"] == pytest.approx(2.0)  # a shift by 2
+    assert a["ks"] == pytest.approx(2 / 11, abs=1e-4)
+    assert out["b"]["wasserstein"] is None and out["b"]["simulated"]["p50"] is None
+
+
+def test_fidelity_report_carries_lane_change_rates() -> None:
+    measures = window_measures(_windows(), 100.0)
+    report = fidelity_report(measures, measures, {"simulated": 0.2, "real": 0.12})
+    assert report["lane_changes_per_vehicle"] == {"simulated": 0.2, "real": 0.12}
+    assert report["measures"]["speed"]["wasserstein"] == 0.0

@@ -1,0 +1,73 @@
+"""Transfer scoring: added noise, false alarms, and the scored sections."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from laneintent.config import AddedNoiseConfig, EvaluateConfig
+from laneintent.data.labels import LCL, LCR, LK
+from laneintent.data.windows.io import WindowSet
+from laneintent.experiments.transfer import lk_false_alarm_rate, score_windows, with_added_noise
+
+
+def test_lk_false_alarm_rate_by_hand() -> None:
+    y_true = np.array([LK, LK, LK, LK, LCL, LCR])
+    y_pred = np.array([LK, LCL, LCR, LK, LK, LK])
+    assert lk_false_alarm_rate(y_true, y_pred) == pytest.approx(0.5)
+    # Weights are vehicle multiplicities: the first LK window three times -> 2 of 6.
+    weights = np.array([3.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+    assert lk_false_alarm_rate(y_true, y_pred, weights) == pytest.approx(2 / 6)
+    assert lk_false_alarm_rate(np.array([LCL]), np.array([LK])) == 0.0
+
+
+def test_added_noise_moves_positions_not_lanes(trajectories) -> None:
+    n = 200
+    table = trajectories({"vehicle_id": np.repeat([1, 2], n // 2),
+                          "frame": np.tile(np.arange(1, n // 2 + 1), 2),
+                          "local_x": np.full(n, 5.0), "local_y": np.linspace(0, 200, n),
+                          "lane_id": np.repeat([2, 3], n // 2)})
+    noise = AddedNoiseConfig(lateral_m=0.2, longitudinal_m=0.0, correlation_s=1.0, jitter_m=0.0)
+    noisy = with_added_noise(table, noise, seed=4)
+    again = with_added_noise(table, noise, seed=4)
+    assert noisy.equals(again)
+    assert not noisy.equals(with_added_noise(table, noise, seed=5))
+    dx = noisy.column("local_x").to_numpy() - 5.0
+    assert 0.05 < dx.std() < 0.4
+    np.testing.assert_array_equal(noisy.column("local_y"), table.column("local_y"))
+    np.testing.assert_array_equal(noisy.column("lane_id"), table.column("lane_id"))
+    assert noisy.schema.equals(table.schema)
+
+
+def _windows() -> tuple[WindowSet, np.ndarray]:
+    # 2 vehicles with one LCL event each (TTLC 0.1..0.4), 1 with an LCR event, 12 LK windows.
+    labels = np.array([LCL] * 4 + [LCL] * 4 + [LCR] * 4 + [LK] * 12)
+    ttlc = np.array([0.1, 0.2, 0.3, 0.4] * 3 + [6.0] * 12)
+    vehicles = np.array(["a"] * 4 + ["b"] * 4 + ["c"] * 4 + ["d"] * 6 + ["e"] * 6)
+    frames = np.array([109, 108, 107, 106] * 3 + list(range(12)))
+    n = len(labels)
+    windows = WindowSet(np.zeros((n, 20, 36), np.float32), np.zeros((n, 7), np.float32),
+                        labels, ttlc, vehicles, np.full(n, "us101"), frames)
+    predicted = labels.copy()
+    predicted[3] = LK        # event a: wrong at TTLC 0.4 -> lead 0.3
+    predicted[12:15] = LCL   # three LK windows of vehicle d raise false alarms
+    proba = np.full((1, n, 3), 0.1)
+    proba[0, np.arange(n), predicted] = 0.8
+    return windows, proba
+
+
+def test_score_windows_sections_and_values() -> None:
+    windows, proba = _windows()
+    settings = EvaluateConfig(bootstrap_resamples=50)
+    result = score_windows(windows, proba, settings, (0.2,), seed=0, purpose="transfer")
+    assert result["n_windows"] == 24 and result["n_vehicles"] == 5
+    assert result["lk_false_alarm_rate"]["value"] == pytest.approx(3 / 12)
+    # Balanced as evaluate balances: LK = mean LC count = ceil((8 + 4) / 2) = 6.
+    assert result["balanced"]["class_counts"] == {"LCL": 8, "LK": 6, "LCR": 4}
+    everything = result["all_windows"]
+    assert everything["multiclass"]["accuracy"] == pytest.approx(20 / 24)
+    assert everything["multiclass"]["recall"]["LCL"] == pytest.approx(7 / 8)
+    events = result["events"]
+    assert events["n_events"] == 3
+    assert events["median_lead_s"] == 0.4  # leads 0.3, 0.4, 0.4
+    assert events["flagged"] == {"ttlc_ge_0.2s": 1.0}
