@@ -4,7 +4,7 @@ stages:
     deps:
       - stages/download.py
       - stages/_common.py
-      - src/laneintent/config.py
+      - src/laneintent/config
       - src/laneintent/data/schema.py
       - src/laneintent/data/sites.py
       - src/laneintent/data/stats.py
@@ -64,7 +64,7 @@ stages:
       - stages/preprocess.py
       - stages/_common.py
       - src/laneintent/artifacts.py
-      - src/laneintent/config.py
+      - src/laneintent/config
       - src/laneintent/errors.py
       - src/laneintent/data/labels.py
       - src/laneintent/data/lanechanges.py
@@ -104,9 +104,10 @@ stages:
       - stages/_models.py
       - src/laneintent/artifacts.py
       - src/laneintent/models/checkpoints.py
-      - src/laneintent/config.py
+      - src/laneintent/config
       - src/laneintent/models/encoder.py
       - src/laneintent/models/ensemble.py
+      - src/laneintent/models/linear_scorer.py
       - src/laneintent/errors.py
       - src/laneintent/evaluation/summary.py
       - src/laneintent/evaluation/events.py
@@ -121,6 +122,7 @@ stages:
       - src/laneintent/data/sites.py
       - src/laneintent/data/split.py
       - src/laneintent/models/svm.py
+      - src/laneintent/models/scaling.py
       - src/laneintent/models/training.py
       - src/laneintent/data/windows
       - data/windows
@@ -158,16 +160,14 @@ stages:
       - stages/_common.py
       - stages/_models.py
       - src/laneintent/models/checkpoints.py
-      - src/laneintent/models/svm.py
+      - src/laneintent/experiments/shared_ae.py
       - src/laneintent/artifacts.py
-      - src/laneintent/config.py
-      - src/laneintent/models/encoder.py
-      - src/laneintent/models/ensemble.py
+      - src/laneintent/config
       - src/laneintent/errors.py
       - src/laneintent/data/labels.py
       - src/laneintent/data/lanechanges.py
-      - src/laneintent/experiments/ae_svm.py
       - src/laneintent/models/autoencoder.py
+      - src/laneintent/models/scaling.py
       - src/laneintent/data/schema.py
       - src/laneintent/data/sites.py
       - src/laneintent/data/split.py
@@ -192,18 +192,20 @@ stages:
       - stages/train_mcbe.py
       - stages/_common.py
       - stages/_models.py
-      - src/laneintent/predictor.py
       - src/laneintent/models/checkpoints.py
+      - src/laneintent/models/archive.py
       - src/laneintent/models/svm.py
       - src/laneintent/artifacts.py
-      - src/laneintent/config.py
+      - src/laneintent/config
       - src/laneintent/models/encoder.py
       - src/laneintent/models/ensemble.py
+      - src/laneintent/models/linear_scorer.py
       - src/laneintent/errors.py
       - src/laneintent/data/labels.py
       - src/laneintent/data/lanechanges.py
       - src/laneintent/experiments/ae_svm.py
       - src/laneintent/models/autoencoder.py
+      - src/laneintent/models/scaling.py
       - src/laneintent/data/schema.py
       - src/laneintent/data/sites.py
       - src/laneintent/data/split.py
@@ -247,20 +249,23 @@ stages:
       - stages/_common.py
       - stages/_models.py
       - src/laneintent/models/checkpoints.py
+      - src/laneintent/models/archive.py
       - src/laneintent/models/svm.py
       - src/laneintent/evaluation/summary.py
       - src/laneintent/evaluation/events.py
       - src/laneintent/evaluation/metrics.py
       - src/laneintent/evaluation/plots.py
       - src/laneintent/artifacts.py
-      - src/laneintent/config.py
+      - src/laneintent/config
       - src/laneintent/models/encoder.py
       - src/laneintent/models/ensemble.py
+      - src/laneintent/models/linear_scorer.py
       - src/laneintent/errors.py
       - src/laneintent/data/labels.py
       - src/laneintent/data/lanechanges.py
       - src/laneintent/experiments/ae_svm.py
       - src/laneintent/models/autoencoder.py
+      - src/laneintent/models/scaling.py
       - src/laneintent/data/schema.py
       - src/laneintent/data/sites.py
       - src/laneintent/data/split.py
@@ -312,14 +317,18 @@ stages:
       - src/laneintent/evaluation/events.py
       - src/laneintent/evaluation/metrics.py
       - src/laneintent/artifacts.py
-      - src/laneintent/config.py
+      - src/laneintent/config
       - src/laneintent/models/encoder.py
       - src/laneintent/models/ensemble.py
+      - src/laneintent/models/linear_scorer.py
       - src/laneintent/errors.py
       - src/laneintent/data/labels.py
       - src/laneintent/data/lanechanges.py
       - src/laneintent/experiments/ae_svm.py
+      - src/laneintent/experiments/generalization.py
+      - src/laneintent/experiments/shared_ae.py
       - src/laneintent/models/autoencoder.py
+      - src/laneintent/models/scaling.py
       - src/laneintent/data/schema.py
       - src/laneintent/data/sites.py
       - src/laneintent/data/split.py
@@ -347,9 +356,11 @@ stages:
       - stages/_common.py
       - src/laneintent/artifacts.py
       - src/laneintent/models/checkpoints.py
-      - src/laneintent/config.py
+      - src/laneintent/models/archive.py
+      - src/laneintent/config
       - src/laneintent/models/encoder.py
       - src/laneintent/models/ensemble.py
+      - src/laneintent/models/linear_scorer.py
       - src/laneintent/errors.py
       - src/laneintent/evaluation/summary.py
       - src/laneintent/evaluation/events.py
@@ -359,13 +370,13 @@ stages:
       - src/laneintent/evaluation/metrics.py
       - src/laneintent/experiments/ae_svm.py
       - src/laneintent/models/autoencoder.py
+      - src/laneintent/models/scaling.py
       - src/laneintent/data/noise.py
       - src/laneintent/evaluation/plots.py
       - src/laneintent/data/reference
       - src/laneintent/data/schema.py
       - src/laneintent/data/sites.py
-      - src/laneintent/data/sources/__init__.py
-      - src/laneintent/data/sources/ngsim_format.py
+      - src/laneintent/data/sources
       - src/laneintent/data/split.py
       - src/laneintent/data/stats.py
       - src/laneintent/models/svm.py
@@ -422,8 +433,9 @@ stages:
       - stages/report.py
       - stages/_common.py
       - src/laneintent/artifacts.py
-      - src/laneintent/config.py
+      - src/laneintent/config
       - src/laneintent/errors.py
+      - src/laneintent/data/labels.py
       - src/laneintent/evaluation/paper.py
       - src/laneintent/evaluation/report.py
       - metrics/download.json

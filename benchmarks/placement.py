@@ -52,8 +52,8 @@ from laneintent.experiments.ae_svm import (
     fit_ensemble,
     load_shared_encoder,
     member_probabilities,
-    train_autoencoder,
 )
+from laneintent.experiments.shared_ae import train_autoencoder
 from laneintent.models.checkpoints import AUTOENCODER_FILE
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -11,7 +11,7 @@ from typing import Any, TypeVar
 
 import yaml
 
-from laneintent.config import check_sections, parse_section
+from laneintent.config import SECTIONS, check_sections, parse_section
 from laneintent.errors import ConfigError, LaneintentError
 
 T = TypeVar("T")
@@ -37,6 +37,18 @@ def load_params(path: str | Path) -> dict[str, Any]:
 def section(params: dict[str, Any], cls: type[T], name: str) -> T:
     """Parse the ``name`` section of ``params`` into the config dataclass ``cls``."""
     return parse_section(cls, params.get(name), name)
+
+
+def stage_configs(path: str | Path, *names: str) -> tuple[Any, ...]:
+    """Read ``params.yaml`` at ``path`` once and parse the sections ``names``, in that order.
+
+    Each section becomes its config dataclass (:data:`laneintent.config.SECTIONS`); a section
+    missing from the file gets its defaults. The opening of every stage::
+
+        base, config = stage_configs(params, "base", "preprocess")
+    """
+    params = load_params(path)
+    return tuple(section(params, SECTIONS[name], name) for name in names)
 
 
 def run_stage(main: Callable[[], None]) -> None:

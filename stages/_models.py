@@ -1,13 +1,10 @@
-"""Paths and files the model stages share (``train_ae``, ``train_mcbe``, ``evaluate``, ...)."""
+"""The window files the model stages read (``train_ae``, ``train_mcbe``, ``evaluate``, ...)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from laneintent.errors import DataError
-from laneintent.models.checkpoints import AUTOENCODER_FILE
-
-AE_FILE = AUTOENCODER_FILE
 
 
 def window_files(windows: Path, sites: tuple[str, ...]) -> list[Path]:

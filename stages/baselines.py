@@ -34,7 +34,7 @@ from laneintent.config import BaseConfig, BaselinesConfig, EvaluateConfig
 from laneintent.data.windows.io import load_window_set
 from laneintent.experiments.imbalance import run_imbalance
 from laneintent.experiments.protocol import run_protocol
-from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
+from stages._common import PARAMS_OPTION_HELP, run_stage, stage_configs
 from stages._models import window_files
 
 app = typer.Typer(add_completion=False, help=__doc__)
@@ -58,10 +58,7 @@ def main(
     """Train and score the paper's baselines and the imbalance comparators."""
 
     def run() -> None:
-        all_params = load_params(params)
-        base = section(all_params, BaseConfig, "base")
-        config = section(all_params, BaselinesConfig, "baselines")
-        measures = section(all_params, EvaluateConfig, "evaluate")
+        base, config, measures = stage_configs(params, "base", "baselines", "evaluate")
         if config.threads:
             torch.set_num_threads(config.threads)
         limits = (threadpool_limits(config.threads) if config.threads

@@ -17,20 +17,19 @@ from pathlib import Path
 import typer
 
 from laneintent.artifacts import atomic_directory, split_timings, write_json, write_parquet
-from laneintent.config import BaseConfig, DownloadConfig
+from laneintent.config import DownloadConfig
 from laneintent.data.sites import SiteGeometry, ngsim_geometry, sim_geometry
 from laneintent.data.sources import Recording
-from laneintent.data.sources.ngsim_format import REPAIR_KEYS
-from laneintent.data.stats import trajectory_figures
+from laneintent.data.stats import site_totals, trajectory_figures
 from laneintent.errors import ConfigError
-from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
+from stages._common import PARAMS_OPTION_HELP, run_stage, stage_configs
 
 app = typer.Typer(add_completion=False, help=__doc__)
 
 
-
 def recordings_for(site: str, config: DownloadConfig, seed: int,
                    workdir: Path) -> tuple[SiteGeometry, Iterator[Recording]]:
+    """The geometry of ``site`` and its recordings from ``download.source``."""
     if config.source == "sim":
         from laneintent.data.sources import sim
 
@@ -45,21 +44,6 @@ def recordings_for(site: str, config: DownloadConfig, seed: int,
     return ngsim_geometry(site), ngsim.read_local(Path(config.path), site)
 
 
-def site_totals(per_recording: dict[str, dict[str, float]]) -> dict[str, float]:
-    """Sums over a site's recordings; lane changes per vehicle and the row-weighted mean speed
-    over all of them."""
-    summed = ["rows", "vehicles", "lane_changes_left", "lane_changes_right",
-              *REPAIR_KEYS]
-    total = {key: sum(r.get(key, 0) for r in per_recording.values()) for key in summed}
-    changes = total["lane_changes_left"] + total["lane_changes_right"]
-    total["lane_changes_per_vehicle"] = round(changes / total["vehicles"], 4) if total[
-        "vehicles"] else 0.0
-    rows = total["rows"]
-    total["speed_mean_m_s"] = round(sum(r.get("speed_mean_m_s", 0.0) * r.get("rows", 0)
-                                        for r in per_recording.values()) / rows, 3) if rows else 0.0
-    return total
-
-
 @app.command()
 def main(
     out: Path = typer.Option(Path("data/raw"), help="Output directory of trajectory tables."),
@@ -69,9 +53,7 @@ def main(
     """Simulate or fetch both NGSIM sites into canonical Parquet trajectory tables."""
 
     def run() -> None:
-        all_params = load_params(params)
-        base = section(all_params, BaseConfig, "base")
-        config = section(all_params, DownloadConfig, "download")
+        base, config = stage_configs(params, "base", "download")
         report: dict[str, object] = {"source": config.source, "sites": {}}
         timings: dict[str, dict[str, object]] = {}
         with atomic_directory(out) as staging:

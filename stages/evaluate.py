@@ -15,7 +15,6 @@ from pathlib import Path
 import typer
 
 from laneintent.artifacts import write_json
-from laneintent.config import AETrainConfig, BaseConfig, EvaluateConfig, MCBEConfig
 from laneintent.data.windows.io import load_window_set
 from laneintent.evaluation.plots import write_figures, write_plot_data
 from laneintent.evaluation.summary import (
@@ -28,8 +27,8 @@ from laneintent.experiments.ae_svm import (
     load_shared_encoder,
     member_probabilities,
 )
-from laneintent.models.checkpoints import load_ensemble
-from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
+from laneintent.models.archive import load_ensemble
+from stages._common import PARAMS_OPTION_HELP, run_stage, stage_configs
 from stages._models import window_files
 
 app = typer.Typer(add_completion=False, help=__doc__)
@@ -47,11 +46,8 @@ def main(
     """Score the trained ensemble on the balanced test windows of ``base.sites``."""
 
     def run() -> None:
-        all_params = load_params(params)
-        base = section(all_params, BaseConfig, "base")
-        ae_config = section(all_params, AETrainConfig, "train_ae")
-        mcbe_config = section(all_params, MCBEConfig, "mcbe")
-        config = section(all_params, EvaluateConfig, "evaluate")
+        base, ae_config, mcbe_config, config = stage_configs(
+            params, "base", "train_ae", "mcbe", "evaluate")
         test = balanced_test_set(load_window_set(window_files(windows, base.sites), "test"),
                                  base.seed, "evaluate")
         encoder = load_shared_encoder(ae, mcbe_config, ae_config)

@@ -12,12 +12,11 @@ from pathlib import Path
 
 import typer
 
-from laneintent.config import AETrainConfig, BaseConfig
 from laneintent.data.windows.io import load_window_set
-from laneintent.experiments.ae_svm import train_autoencoder
-from laneintent.models.checkpoints import save_autoencoder
-from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
-from stages._models import AE_FILE, window_files
+from laneintent.experiments.shared_ae import train_autoencoder
+from laneintent.models.checkpoints import AUTOENCODER_FILE, save_autoencoder
+from stages._common import PARAMS_OPTION_HELP, run_stage, stage_configs
+from stages._models import window_files
 
 app = typer.Typer(add_completion=False, help=__doc__)
 
@@ -32,9 +31,7 @@ def main(
     """Train the autoencoder on the training windows of every site in ``base.sites``."""
 
     def run() -> None:
-        all_params = load_params(params)
-        base = section(all_params, BaseConfig, "base")
-        config = section(all_params, AETrainConfig, "train_ae")
+        base, config = stage_configs(params, "base", "train_ae")
         train = load_window_set(window_files(windows, base.sites), "train")
         typer.echo(f"train_ae: {len(train)} training windows {train.class_counts()}", err=True)
 
@@ -48,7 +45,7 @@ def main(
                 logger.next_step()
 
             model, scaler, history = train_autoencoder(train, config, base.seed, log_epoch)
-        save_autoencoder(out / AE_FILE, model, scaler, history)
+        save_autoencoder(out / AUTOENCODER_FILE, model, scaler, history)
 
     run_stage(run)
 

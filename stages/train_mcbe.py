@@ -14,13 +14,12 @@ import numpy as np
 import typer
 
 from laneintent.artifacts import write_json
-from laneintent.config import AETrainConfig, BaseConfig, MCBEConfig, PreprocessConfig
 from laneintent.data.labels import CLASS_NAMES
 from laneintent.data.windows.io import load_window_set
 from laneintent.experiments.ae_svm import fit_ensemble, load_shared_encoder
-from laneintent.models.checkpoints import AUTOENCODER_FILE, save_ensemble
-from laneintent.predictor import write_manifest
-from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
+from laneintent.models.archive import save_ensemble, write_manifest
+from laneintent.models.checkpoints import AUTOENCODER_FILE
+from stages._common import PARAMS_OPTION_HELP, run_stage, stage_configs
 from stages._models import window_files
 
 app = typer.Typer(add_completion=False, help=__doc__)
@@ -37,11 +36,8 @@ def main(
     """Fit the MCBE on the training windows of every site in ``base.sites``."""
 
     def run() -> None:
-        all_params = load_params(params)
-        base = section(all_params, BaseConfig, "base")
-        ae_config = section(all_params, AETrainConfig, "train_ae")
-        config = section(all_params, MCBEConfig, "mcbe")
-        preprocess = section(all_params, PreprocessConfig, "preprocess")
+        base, ae_config, config, preprocess = stage_configs(
+            params, "base", "train_ae", "mcbe", "preprocess")
         train = load_window_set(window_files(windows, base.sites), "train")
         encoder = load_shared_encoder(ae, config, ae_config)
         warm_start = (ae / AUTOENCODER_FILE if config.encoder_placement == "per_learner"
@@ -50,6 +46,8 @@ def main(
         save_ensemble(out, ensemble)
         write_manifest(out, mcbe=config, train_ae=ae_config, preprocess=preprocess,
                        sites=base.sites)
+        # Counted here rather than by experiments.imbalance.training_composition (the same
+        # numbers): importing that module would make this stage depend on the comparators.
         bag_labels = [np.bincount(train.labels[bag], minlength=3) for bag in ensemble.bags_]
         write_json({
             "training_windows": train.class_counts(),

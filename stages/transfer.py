@@ -15,6 +15,7 @@ US-101 against the real sample (:mod:`laneintent.evaluation.fidelity`), and the 
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +24,6 @@ import typer
 from laneintent.artifacts import write_json
 from laneintent.config import (
     AETrainConfig,
-    BaseConfig,
     EvaluateConfig,
     MCBEConfig,
     PreprocessConfig,
@@ -31,8 +31,9 @@ from laneintent.config import (
 )
 from laneintent.data.reference import REFERENCE_SITE, load_reference_sample, reference_geometry
 from laneintent.data.sites import SiteGeometry
+from laneintent.data.sources import Recording
 from laneintent.data.stats import trajectory_figures
-from laneintent.data.windows.io import load_window_set, read_trajectories
+from laneintent.data.windows.io import WindowSet, load_window_set, read_trajectories
 from laneintent.errors import DataError
 from laneintent.evaluation.fidelity import fidelity_report, window_measures
 from laneintent.evaluation.plots import (
@@ -43,8 +44,8 @@ from laneintent.evaluation.plots import (
 )
 from laneintent.experiments.ae_svm import load_shared_encoder, member_probabilities
 from laneintent.experiments.transfer import reference_windows, score_windows, with_added_noise
-from laneintent.models.checkpoints import load_ensemble
-from stages._common import PARAMS_OPTION_HELP, load_params, run_stage, section
+from laneintent.models.archive import load_ensemble
+from stages._common import PARAMS_OPTION_HELP, run_stage, stage_configs
 
 app = typer.Typer(add_completion=False, help=__doc__)
 
@@ -75,6 +76,114 @@ def headline(result: dict) -> dict[str, object]:
     }
 
 
+@dataclass(frozen=True)
+class TransferConfigs:
+    """The ``params.yaml`` sections the stage reads besides ``base``."""
+
+    preprocess: PreprocessConfig
+    train_ae: AETrainConfig
+    mcbe: MCBEConfig
+    evaluate: EvaluateConfig
+    transfer: TransferConfig
+
+
+def read_simulated_result(evaluate: Path) -> dict:
+    """The ``evaluate`` stage's metrics of the simulated test set."""
+    try:
+        return json.loads(evaluate.read_text())
+    except (OSError, ValueError):
+        raise DataError("not readable (run the evaluate stage)", path=evaluate) from None
+
+
+def score_reference(sample: Recording, ae: Path, mcbe: Path, seed: int,
+                    configs: TransferConfigs) -> tuple[dict[str, dict], WindowSet]:
+    """The sample's windows scored as recorded (``clean``) and with added noise (``noisy``).
+
+    Returns the :func:`score_windows` result per variant and the clean windows.
+    """
+    geometry = reference_geometry()
+    variants = {
+        "clean": sample.table,
+        "noisy": with_added_noise(sample.table, configs.transfer.added_noise, seed),
+    }
+    encoder = load_shared_encoder(ae, configs.mcbe, configs.train_ae)
+    ensemble = load_ensemble(mcbe)
+    scored, windowed = {}, {}
+    for name, table in variants.items():
+        windowed[name] = reference_windows(table, geometry, configs.preprocess, seed)
+        proba = member_probabilities(ensemble, windowed[name], configs.mcbe, encoder)
+        scored[name] = score_windows(windowed[name], proba, configs.evaluate,
+                                     configs.evaluate.event_thresholds_s, seed, "transfer")
+    return scored, windowed["clean"]
+
+
+def transfer_result(sample: Recording, config: TransferConfig, scored: dict[str, dict],
+                    simulated_accuracy: float) -> dict[str, object]:
+    """What ``metrics/transfer.json`` holds: the sample, the headline figures, the added
+    noise, and everything :func:`score_windows` reports per variant."""
+    clean = scored["clean"]
+    noise = config.added_noise
+    return {
+        "sample": {
+            "site": sample.site,
+            "file": config.sample or "laneintent/data/reference/us101-excerpt.txt.gz",
+            "rows": sample.table.num_rows,
+            "vehicles": int(len(np.unique(sample.table.column("vehicle_id").to_numpy()))),
+        },
+        "summary": {
+            "real": headline(clean),
+            "real_noisy": headline(scored["noisy"]),
+            "simulated_accuracy": simulated_accuracy,
+            "accuracy_gap": simulated_accuracy - clean["balanced"]["multiclass"]["accuracy"],
+        },
+        "added_noise": {
+            "lateral_m": noise.lateral_m,
+            "longitudinal_m": noise.longitudinal_m,
+            "correlation_s": noise.correlation_s,
+            "jitter_m": noise.jitter_m,
+        },
+        **scored,
+    }
+
+
+def fidelity_of(windows: Path, raw: Path, sample: Recording, real_windows: WindowSet,
+                preprocess: PreprocessConfig) -> tuple[dict, dict, dict]:
+    """``(report, simulated measures, real measures)``: simulated US-101 against the sample."""
+    simulated_windows = load_window_set([windows / f"{REFERENCE_SITE}.parquet"], None)
+    per_vehicle = {
+        "simulated": simulated_lane_changes_per_vehicle(raw / REFERENCE_SITE),
+        "real": trajectory_figures(sample.table, reference_geometry())[
+            "lane_changes_per_vehicle"],
+    }
+    simulated_measures = window_measures(simulated_windows, preprocess.synthetic_ahead_m)
+    real_measures = window_measures(real_windows, preprocess.synthetic_ahead_m)
+    report = fidelity_report(simulated_measures, real_measures, per_vehicle)
+    return report, simulated_measures, real_measures
+
+
+def write_figures(plots: Path, simulated_result: dict, scored: dict[str, dict],
+                  simulated_measures: dict, real_measures: dict) -> None:
+    """The detection-vs-TTLC data and figure, and the fidelity figure, under ``plots``."""
+    rows = transfer_detection_rows(simulated_result["detection"],
+                                   scored["clean"]["balanced"]["detection"],
+                                   scored["noisy"]["balanced"]["detection"])
+    write_transfer_data(rows, plots / "transfer_detection.csv")
+    write_transfer_figure(rows, plots / "transfer_lc_probability_vs_ttlc.png",
+                          "Simulated test set vs real US-101")
+    write_fidelity_figure(simulated_measures, real_measures, plots / "fidelity.png",
+                          "Simulated US-101 vs real US-101 sample")
+
+
+def echo_summary(result: dict) -> None:
+    """One line: the real sample's headline figures beside the simulated accuracy."""
+    clean, real = result["clean"], result["summary"]["real"]
+    typer.echo(f"transfer: {clean['n_windows']} real windows {clean['class_counts']}; "
+               f"balanced accuracy {real['balanced_accuracy']:.3f} (simulated "
+               f"{result['summary']['simulated_accuracy']:.3f}), adopted F1 "
+               f"{real['adopted_f1']:.3f}, flagged at TTLC>=1 s {real['flagged_ttlc_ge_1s']}, "
+               f"median lead {real['median_lead_s']} s", err=True)
+
+
 @app.command()
 def main(
     windows: Path = typer.Option(Path("data/windows"), help="Window directory (preprocess)."),
@@ -91,86 +200,24 @@ def main(
     """Score the trained ensemble on the real reference sample; compare the distributions."""
 
     def run() -> None:
-        all_params = load_params(params)
-        base = section(all_params, BaseConfig, "base")
-        preprocess = section(all_params, PreprocessConfig, "preprocess")
-        ae_config = section(all_params, AETrainConfig, "train_ae")
-        mcbe_config = section(all_params, MCBEConfig, "mcbe")
-        settings = section(all_params, EvaluateConfig, "evaluate")
-        config = section(all_params, TransferConfig, "transfer")
+        base, preprocess, ae_config, mcbe_config, settings, config = stage_configs(
+            params, "base", "preprocess", "train_ae", "mcbe", "evaluate", "transfer")
+        configs = TransferConfigs(preprocess=preprocess, train_ae=ae_config, mcbe=mcbe_config,
+                                  evaluate=settings, transfer=config)
         if REFERENCE_SITE not in base.sites:
             raise DataError(f"the reference sample is {REFERENCE_SITE}: base.sites must "
                             f"include it to compare simulated and real windows")
-        try:
-            simulated_result = json.loads(evaluate.read_text())
-        except (OSError, ValueError):
-            raise DataError("not readable (run the evaluate stage)", path=evaluate) from None
-
-        sample = load_reference_sample(config.sample or None)
-        geometry = reference_geometry()
-        variants = {
-            "clean": sample.table,
-            "noisy": with_added_noise(sample.table, config.added_noise, base.seed),
-        }
-        encoder = load_shared_encoder(ae, mcbe_config, ae_config)
-        ensemble = load_ensemble(mcbe)
-        scored = {}
-        real_windows = None
-        for name, table in variants.items():
-            windowed = reference_windows(table, geometry, preprocess, base.seed)
-            if name == "clean":
-                real_windows = windowed
-            proba = member_probabilities(ensemble, windowed, mcbe_config, encoder)
-            scored[name] = score_windows(windowed, proba, settings, settings.event_thresholds_s,
-                                         base.seed, "transfer")
-        clean = scored["clean"]
-        simulated_accuracy = simulated_result["multiclass"]["accuracy"]
-        result = {
-            "sample": {
-                "site": sample.site,
-                "file": config.sample or "laneintent/data/reference/us101-excerpt.txt.gz",
-                "rows": sample.table.num_rows,
-                "vehicles": int(len(np.unique(sample.table.column("vehicle_id").to_numpy()))),
-            },
-            "summary": {
-                "real": headline(clean),
-                "real_noisy": headline(scored["noisy"]),
-                "simulated_accuracy": simulated_accuracy,
-                "accuracy_gap": simulated_accuracy - clean["balanced"]["multiclass"]["accuracy"],
-            },
-            "added_noise": {
-                "lateral_m": config.added_noise.lateral_m,
-                "longitudinal_m": config.added_noise.longitudinal_m,
-                "correlation_s": config.added_noise.correlation_s,
-                "jitter_m": config.added_noise.jitter_m,
-            },
-            **scored,
-        }
-
-        simulated_windows = load_window_set([windows / f"{REFERENCE_SITE}.parquet"], None)
-        per_vehicle = {
-            "simulated": simulated_lane_changes_per_vehicle(raw / REFERENCE_SITE),
-            "real": trajectory_figures(sample.table, geometry)["lane_changes_per_vehicle"],
-        }
-        simulated_measures = window_measures(simulated_windows, preprocess.synthetic_ahead_m)
-        real_measures = window_measures(real_windows, preprocess.synthetic_ahead_m)
-        report = fidelity_report(simulated_measures, real_measures, per_vehicle)
-        rows = transfer_detection_rows(simulated_result["detection"],
-                                       clean["balanced"]["detection"],
-                                       scored["noisy"]["balanced"]["detection"])
-        write_transfer_data(rows, plots / "transfer_detection.csv")
-        write_transfer_figure(rows, plots / "transfer_lc_probability_vs_ttlc.png",
-                              "Simulated test set vs real US-101")
-        write_fidelity_figure(simulated_measures, real_measures, plots / "fidelity.png",
-                              "Simulated US-101 vs real US-101 sample")
+        simulated_result = read_simulated_result(evaluate)
+        sample = load_reference_sample(configs.transfer.sample or None)
+        scored, real_windows = score_reference(sample, ae, mcbe, base.seed, configs)
+        result = transfer_result(sample, configs.transfer, scored,
+                                 simulated_result["multiclass"]["accuracy"])
+        report, simulated_measures, real_measures = fidelity_of(
+            windows, raw, sample, real_windows, configs.preprocess)
+        write_figures(plots, simulated_result, scored, simulated_measures, real_measures)
         write_json(report, fidelity)
         write_json(result, metrics)
-        real = result["summary"]["real"]
-        typer.echo(f"transfer: {clean['n_windows']} real windows {clean['class_counts']}; "
-                   f"balanced accuracy {real['balanced_accuracy']:.3f} (simulated "
-                   f"{simulated_accuracy:.3f}), adopted F1 {real['adopted_f1']:.3f}, "
-                   f"flagged at TTLC>=1 s {real['flagged_ttlc_ge_1s']}, median lead "
-                   f"{real['median_lead_s']} s", err=True)
+        echo_summary(result)
 
     run_stage(run)
 

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+import ast
 import json
-import re
 import subprocess
 import sys
 from pathlib import Path
@@ -62,14 +62,29 @@ def test_a_package_dependency_covers_its_modules_only() -> None:
     assert not _covered("src/laneintent/windows_old/io.py", deps)
 
 
+def _import_closure(stage: str) -> list[str]:
+    """The project files (relative paths) that importing ``stages.<stage>`` loads."""
+    out = subprocess.run([sys.executable, "-c", IMPORTS, f"stages.{stage}"], cwd=ROOT,
+                         check=True, capture_output=True, text=True).stdout
+    return json.loads(out)
+
+
 @pytest.mark.parametrize("stage", sorted(DVC["stages"]))
 def test_stage_lists_every_module_it_imports(stage: str) -> None:
-    module = f"stages.{stage}"
-    out = subprocess.run([sys.executable, "-c", IMPORTS, module], cwd=ROOT, check=True,
-                         capture_output=True, text=True).stdout
     deps = DVC["stages"][stage]["deps"]
-    missing = [path for path in json.loads(out) if not _covered(path, deps)]
+    missing = [path for path in _import_closure(stage) if not _covered(path, deps)]
     assert missing == [], f"{stage}: add to deps in dvc.yaml: {missing}"
+
+
+def test_train_ae_imports_no_classifier_code() -> None:
+    # An SVM or ensemble change must not retrain the autoencoder (and everything after it).
+    closure = _import_closure("train_ae")
+    assert "src/laneintent/models/checkpoints.py" in closure  # the helper sees the stage
+    classifier = [path for path in closure if path.endswith(("models/svm.py",
+                                                             "models/ensemble.py"))]
+    assert classifier == []
+    deps = DVC["stages"]["train_ae"]["deps"]
+    assert not [dep for dep in deps if dep.endswith(("models/svm.py", "models/ensemble.py"))]
 
 
 @pytest.mark.parametrize("stage", sorted(DVC["stages"]))
@@ -103,6 +118,28 @@ def test_stage_params_leave_out_performance_only_keys(stage: str) -> None:
     assert covered == [], f"{stage}: performance-only keys listed as params: {covered}"
 
 
+def parsed_sections(source: str) -> list[str]:
+    """The section names a stage passes to ``stage_configs(params, "base", ...)``."""
+    return [arg.value for node in ast.walk(ast.parse(source))
+            if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "stage_configs"
+            for arg in node.args[1:] if isinstance(arg, ast.Constant)]
+
+
+def test_parsed_sections_reads_the_stage_opening() -> None:
+    source = (ROOT / "stages" / "train_mcbe.py").read_text()
+    assert parsed_sections(source) == ["base", "train_ae", "mcbe", "preprocess"]
+    assert parsed_sections((ROOT / "stages" / "report.py").read_text()) == []
+
+
+@pytest.mark.parametrize("stage", sorted(DVC["stages"]))
+def test_a_stage_reading_params_opens_with_stage_configs(stage: str) -> None:
+    # Else the params checks here would not see the sections it reads.
+    source = (ROOT / "stages" / f"{stage}.py").read_text()
+    reads_params = "--params" in DVC["stages"][stage]["cmd"]
+    assert bool(parsed_sections(source)) == reads_params
+    assert "load_params(" not in source and "section(all_params" not in source
+
+
 @pytest.mark.parametrize("stage", sorted(DVC["stages"]))
 def test_stage_params_cover_every_result_key_of_the_sections_with_performance_keys(
         stage: str) -> None:
@@ -110,7 +147,7 @@ def test_stage_params_cover_every_result_key_of_the_sections_with_performance_ke
     # every key that changes a result (else editing it would not rerun the stage).
     source = (ROOT / "stages" / f"{stage}.py").read_text()
     listed = DVC["stages"][stage].get("params", [])
-    for name in re.findall(r'section\(all_params, \w+, "(\w+)"\)', source):
+    for name in parsed_sections(source):
         expected = result_keys(name)
         if expected == [name]:
             continue  # no performance-only keys: the stage may list the part it reads

@@ -21,14 +21,11 @@ from laneintent.data.sites import sim_geometry
 from laneintent.data.windows.extract import preprocess_site
 from laneintent.data.windows.index import TrajectoryIndex
 from laneintent.data.windows.io import load_window_set
-from laneintent.experiments.ae_svm import (
-    classifier_input,
-    fit_ensemble,
-    shared_encoder,
-    train_autoencoder,
-)
-from laneintent.models.checkpoints import AUTOENCODER_FILE, save_autoencoder, save_ensemble
-from laneintent.predictor import Predictor, write_manifest
+from laneintent.experiments.ae_svm import classifier_input, fit_ensemble, shared_encoder
+from laneintent.experiments.shared_ae import train_autoencoder
+from laneintent.models.archive import save_ensemble, write_manifest
+from laneintent.models.checkpoints import AUTOENCODER_FILE, save_autoencoder
+from laneintent.predictor import Predictor
 from tests.conftest import make_trajectories
 
 GEOMETRY = sim_geometry("us101")

@@ -2,21 +2,19 @@
 
 A models directory holds ``ae/autoencoder.safetensors`` (``train_ae``) and ``mcbe/``
 (``train_mcbe``: the ensemble plus ``model.json``, the configurations it was trained with,
-including the window settings of ``preprocess``). Windows come either from a window Parquet file
-or are built on the fly from a trajectory table with the same code as ``preprocess``
-(:func:`laneintent.data.windows.build_windows`).
+including the window settings of ``preprocess``; :mod:`laneintent.models.archive`). Windows
+come either from a window Parquet file or are built on the fly from a trajectory table with the
+same code as ``preprocess`` (:func:`laneintent.data.windows.build_windows`).
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 
-from laneintent.artifacts import write_json
 from laneintent.config import AETrainConfig, MCBEConfig, PreprocessConfig, parse_section
 from laneintent.data.labels import CLASS_NAMES
 from laneintent.data.sites import SiteGeometry
@@ -25,20 +23,10 @@ from laneintent.data.windows.index import TrajectoryIndex
 from laneintent.data.windows.io import WindowSet, read_windows
 from laneintent.errors import DataError
 from laneintent.experiments.ae_svm import classifier_input, load_shared_encoder
-from laneintent.models.checkpoints import load_ensemble
+from laneintent.models.archive import MODEL_MANIFEST, load_ensemble
 from laneintent.models.encoder import SequenceEncoder
 from laneintent.models.ensemble import MultiClassBalancingEnsemble
 from laneintent.models.training import resolve_device
-
-MANIFEST = "model.json"
-
-
-def write_manifest(directory: Path, *, mcbe: MCBEConfig, train_ae: AETrainConfig,
-                   preprocess: PreprocessConfig, sites: tuple[str, ...]) -> None:
-    """Record what a ``models/mcbe`` ensemble needs to be used again."""
-    write_json({"mcbe": asdict(mcbe), "train_ae": asdict(train_ae),
-                "preprocess": asdict(preprocess), "sites": list(sites),
-                "classes": list(CLASS_NAMES)}, directory / MANIFEST)
 
 
 class Predictor:
@@ -67,7 +55,7 @@ class Predictor:
     def load(cls, models_dir: str | Path, n_members: int | None = None) -> Predictor:
         """Load ``<models_dir>/ae`` and ``<models_dir>/mcbe`` (no code is executed on load)."""
         models_dir = Path(models_dir)
-        manifest_path = models_dir / "mcbe" / MANIFEST
+        manifest_path = models_dir / "mcbe" / MODEL_MANIFEST
         try:
             manifest = json.loads(manifest_path.read_text())
         except FileNotFoundError:

@@ -1,4 +1,4 @@
-"""Vehicle-disjoint split, LK balancing and the seed fan-out."""
+"""Vehicle-disjoint split, LK balancing (the one balancing rule) and the seed fan-out."""
 
 from __future__ import annotations
 
@@ -10,7 +10,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from laneintent.data.labels import LCL, LCR, LK
-from laneintent.data.split import balance_lk, rng_for, split_labels, split_vehicles
+from laneintent.data.split import (
+    balance,
+    balance_lk,
+    balanced_lk_count,
+    mean_minority_count,
+    rng_for,
+    seeded_balance,
+    split_vehicles,
+)
 
 
 def test_rng_for_is_keyed_by_purpose_and_data() -> None:
@@ -25,7 +33,7 @@ def test_split_takes_the_exact_share_of_each_stratum() -> None:
     strata = np.array([True] * 8 + [False] * 40)
     is_test = split_vehicles(48, 0.25, rng_for(3, "t"), strata=strata)
     assert is_test[:8].sum() == 2 and is_test[8:].sum() == 10
-    assert split_labels(is_test).tolist().count("test") == 12
+    assert int(is_test.sum()) == 12
 
 
 def test_split_is_seeded() -> None:
@@ -82,12 +90,6 @@ def test_split_rejects_a_zero_fraction_and_returns_a_boolean_mask() -> None:
     assert len(np.arange(8)[is_test]) == 2
 
 
-def test_split_labels_names_every_entry() -> None:
-    labels = split_labels(np.array([True, False, False, True]))
-    assert labels.tolist() == ["test", "train", "train", "test"]
-    assert split_labels([0, 1]).tolist() == ["train", "test"]
-
-
 def test_balance_lk_draws_without_replacement() -> None:
     labels = np.array([LK] * 10 + [LCL, LCR])
     kept = balance_lk(labels, 9, rng_for(4, "b"))
@@ -106,3 +108,82 @@ def test_balance_lk_at_the_target_keeps_all_and_draws_nothing() -> None:
 def test_balance_lk_names_the_bad_target() -> None:
     with pytest.raises(ValueError, match="target must be >= 0, got -2"):
         balance_lk(np.array([LK]), -2, rng_for(0))
+
+
+def test_balanced_lk_count_is_the_mean_lc_class_count() -> None:
+    def labels(lcl: int, lk: int, lcr: int) -> np.ndarray:
+        return np.array([LCL] * lcl + [LK] * lk + [LCR] * lcr)
+
+    assert balanced_lk_count(labels(5, 100, 2)) == 4  # ceil(7 / 2)
+    assert balanced_lk_count(labels(6, 100, 2)) == 4
+    assert balanced_lk_count(labels(3, 100, 0)) == 3  # only the classes present count
+    assert balanced_lk_count(labels(0, 100, 0)) == 0
+
+
+def test_balance_removes_only_lk_and_keeps_the_rest_aside() -> None:
+    rng = np.random.default_rng(3)
+    labels = rng.permutation(np.array([LCL] * 9 + [LCR] * 4 + [LK] * 50))
+    kept, removed = balance(labels, np.random.default_rng(0))
+    assert np.bincount(labels[kept], minlength=3).tolist() == [9, 7, 4]
+    assert len(removed) == 43 and (labels[removed] == LK).all()
+    assert np.intersect1d(kept, removed).size == 0
+    np.testing.assert_array_equal(np.sort(np.concatenate([kept, removed])), np.arange(63))
+    again, _ = balance(labels, np.random.default_rng(0))
+    other, _ = balance(labels, np.random.default_rng(1))
+    np.testing.assert_array_equal(kept, again)
+    assert not np.array_equal(kept, other)
+
+
+def test_mean_minority_count_rounds_the_mean_up_exactly() -> None:
+    assert mean_minority_count([5, 2]) == 4  # 3.5 -> 4
+    assert mean_minority_count([6, 2]) == 4
+    assert mean_minority_count([3]) == 3
+    assert mean_minority_count([1, 1, 2]) == 2  # 4/3 -> 2
+    assert mean_minority_count([]) == 0
+    # Integer arithmetic: exact where float division would round (2**53 + 1 is not a float).
+    assert mean_minority_count([2**53 + 1]) == 2**53 + 1
+    assert mean_minority_count([2**53 + 1, 2**53 + 2]) == 2**53 + 2
+
+
+def test_balanced_lk_count_takes_lk_as_the_majority_whatever_the_counts() -> None:
+    # LCL is the largest class here; the LK count is still the mean of LCL and LCR.
+    assert balanced_lk_count(np.array([LCL] * 10 + [LK] * 3 + [LCR] * 4)) == 7
+    assert balanced_lk_count(np.array([], dtype=np.int64)) == 0
+
+
+def test_balance_of_a_hand_built_label_vector() -> None:
+    # 3 LCL, 2 LCR, 10 LK -> LK target ceil(5 / 2) = 3, so 8 kept and 7 removed.
+    labels = np.array([LK, LCL, LK, LK, LCR, LK, LK, LCL, LK, LK, LK, LCR, LK, LCL, LK])
+    kept, removed = balance(labels, rng_for(11, "b"))
+    assert len(kept) == 8 and len(removed) == 7
+    assert np.bincount(labels[kept], minlength=3).tolist() == [3, 3, 2]
+    assert (labels[removed] == LK).all()
+    assert np.all(np.diff(kept) > 0) and np.all(np.diff(removed) > 0)
+    assert np.intersect1d(kept, removed).size == 0
+    np.testing.assert_array_equal(np.sort(np.concatenate([kept, removed])), np.arange(15))
+    # The LK windows kept are exactly one choice without replacement from the LK positions.
+    expected_lk = np.sort(rng_for(11, "b").choice(np.flatnonzero(labels == LK), 3,
+                                                  replace=False))
+    np.testing.assert_array_equal(kept[labels[kept] == LK], expected_lk)
+    np.testing.assert_array_equal(kept, balance(labels, rng_for(11, "b"))[0])
+    assert not np.array_equal(kept, balance(labels, rng_for(12, "b"))[0])
+
+
+def test_balance_with_lk_at_or_below_the_target_draws_nothing() -> None:
+    labels = np.array([LCL, LCL, LK, LCR, LCR, LCR])  # target ceil(5 / 2) = 3 > 1 LK
+    rng = rng_for(0, "b")
+    kept, removed = balance(labels, rng)
+    assert kept.tolist() == [0, 1, 2, 3, 4, 5] and removed.tolist() == []
+    assert rng.random() == rng_for(0, "b").random()
+
+
+def test_seeded_balance_is_balance_on_the_balance_purpose_stream() -> None:
+    labels = np.random.default_rng(5).choice(3, size=300, p=[0.1, 0.8, 0.1])
+    kept, removed = seeded_balance(labels, 7, "evaluate")
+    expected_kept, expected_removed = balance(labels, rng_for(7, "balance", "evaluate"))
+    np.testing.assert_array_equal(kept, expected_kept)
+    np.testing.assert_array_equal(removed, expected_removed)
+    np.testing.assert_array_equal(seeded_balance(labels, 7)[0],
+                                  balance(labels, rng_for(7, "balance", "test"))[0])
+    assert not np.array_equal(kept, seeded_balance(labels, 7, "generalize-i80")[0])
+    assert not np.array_equal(kept, seeded_balance(labels, 8, "evaluate")[0])

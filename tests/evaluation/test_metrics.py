@@ -346,3 +346,15 @@ def test_bootstrap_of_no_samples_passes_empty_weights() -> None:
                                   n_resamples=3)
     assert seen == [0, 0, 0]
     assert (interval["low"], interval["high"]) == (0.0, 0.0)
+
+
+def test_class_names_have_one_copy_in_data_labels() -> None:
+    from laneintent.data import labels
+    from laneintent.evaluation import metrics, paper, report
+
+    # The same object, not an equal literal: a redefinition elsewhere would fail here.
+    assert metrics.CLASS_NAMES is labels.CLASS_NAMES
+    assert report.CLASS_NAMES is labels.CLASS_NAMES
+    for table in paper.GENERALIZATION.values():
+        for row in table.values():
+            assert tuple(row["precision"]) == tuple(row["recall"]) == labels.CLASS_NAMES

@@ -1,9 +1,9 @@
-"""The claims across seeds: statistics, verdicts, the DVC listing, and the ``claims`` command."""
+"""The ``claims`` command end to end, and the metric files and DVC listing that the claims
+tests share (``tests/experiments/claims/``)."""
 
 from __future__ import annotations
 
 import json
-from datetime import datetime
 from pathlib import Path
 from typing import Any
 
@@ -94,104 +94,6 @@ def expected_interval(values: list[float]) -> tuple[float, float, float]:
     return x.mean(), x.mean() - half, x.mean() + half
 
 
-def test_means_intervals_and_verdicts_across_seeds() -> None:
-    doc = claims.compute_claims(claims.select_runs(seed_runs()))
-    assert doc["n_seeds"] == 4
-    assert doc["seeds"] == SEEDS
-    for key, values, verdict in [("a_mcbe5_vs_1_accuracy", ACC_GAIN, "holds"),
-                                 ("a_mcbe5_vs_1_lk_precision", LK_GAIN, "contradicted"),
-                                 ("a_mcbe20_vs_5_accuracy", BETA20_GAIN, "not shown")]:
-        entry = doc[key]
-        mean, low, high = expected_interval(values)
-        assert entry["values"] == pytest.approx(values, abs=1e-12)
-        assert entry["seeds"] == SEEDS
-        assert entry["mean"] == pytest.approx(mean, abs=1e-12)
-        assert entry["ci_low"] == pytest.approx(low, abs=1e-12)
-        assert entry["ci_high"] == pytest.approx(high, abs=1e-12)
-        assert entry["verdict"] == verdict
-        assert entry["expected"] == "> 0"
-    assert doc["a_mcbe5_vs_1_accuracy"]["paper"] == pytest.approx(0.833 - 0.819)
-    assert doc["a_mcbe5_vs_1_lk_precision"]["paper"] is None
-    assert "not given" in doc["a_mcbe5_vs_1_lk_precision"]["paper_note"]
-    assert "imbalance.json" in doc["a_mcbe20_vs_5_accuracy"]["source"]
-    assert "evaluate.json" in doc["a_mcbe5_vs_1_accuracy"]["source"]
-
-    # (b): mean over LCL and LCR of MCBE (5) minus no-balancing recall.
-    lc_gain = [((0.85 + 0.01 * i - 0.42) + (0.70 - 0.03)) / 2 for i in range(4)]
-    assert doc["b_balancing_lc_recall_gain"]["values"] == pytest.approx(lc_gain)
-    assert doc["b_balancing_lc_recall_gain"]["verdict"] == "holds"
-    reference = doc["b_balancing_lc_recall_gain"]["reference"]
-    assert reference["no_balancing_recall"]["LCR"]["mean"] == pytest.approx(0.03)
-    assert reference["paper_cs_lstm_recall"] == {"LCL": 0.598, "LCR": 0.431}
-
-    # (c): one direction holds, the other is contradicted -> the combined claim holds.
-    assert doc["c_static_us101_to_i80"]["values"] == pytest.approx(
-        [0.02 + 0.001 * i for i in range(4)])
-    assert doc["c_static_us101_to_i80"]["verdict"] == "holds"
-    assert doc["c_static_i80_to_us101"]["verdict"] == "contradicted"
-    assert doc["c_static_i80_to_us101"]["paper"] == pytest.approx(0.738 - 0.758)
-    assert doc["combined"]["c_static_features_either_direction"]["verdict"] == "holds"
-
-    # (d): the curve falls monotonically with TTLC over its non-null bins -> rho = -1.
-    spearman = doc["d_lc_probability_vs_ttlc_spearman"]
-    assert spearman["values"] == pytest.approx([-1.0] * 4)
-    assert spearman["expected"] == "< 0"
-    assert spearman["verdict"] == "holds"
-    gain = [0.5, 0.6, 0.5, 0.6]
-    mean, low, high = expected_interval(gain)
-    detection = doc["d_ensemble_detection_gain_s"]
-    assert detection["values"] == pytest.approx(gain)
-    assert (detection["mean"], detection["ci_low"], detection["ci_high"]) == pytest.approx(
-        (mean, low, high))
-    assert detection["paper"] == 0.5
-    json.dumps(doc, allow_nan=False)  # no NaN reaches the JSON file
-
-
-def test_spearman_skips_empty_bins_and_is_undefined_for_flat_curves() -> None:
-    # One adjacent swap among 5 ranks: rho = 1 - 6 * 2 / (5 * 24) = 0.9, negated.
-    mean = [0.9, 0.7, 0.8, None, 0.6, 0.5]
-    assert claims.spearman_ttlc(TTLC, mean) == pytest.approx(-0.9)
-    assert claims.spearman_ttlc(TTLC, [0.5] * 6) is None
-    assert claims.spearman_ttlc(TTLC, [None, None, 0.5, 0.4, None, None]) is None
-
-
-def test_one_seed_has_no_interval_and_shows_nothing() -> None:
-    run = claims.Run(label="only", seed=7, metrics=metric_files())
-    doc = claims.compute_claims(claims.select_runs([run]))
-    entry = doc["a_mcbe5_vs_1_accuracy"]
-    assert doc["n_seeds"] == 1
-    assert entry["values"] == pytest.approx([0.01])
-    assert entry["mean"] == pytest.approx(0.01)
-    assert entry["ci_low"] is None and entry["ci_high"] is None
-    assert entry["verdict"] == "not shown"
-    assert "one seed" in entry["note"]
-    markdown = claims.render_markdown(doc)
-    assert "| (a) MCBE β = 5 beats β = 1: accuracy | > 0 | +0.010 | +0.010 | – | not shown |" \
-        in markdown
-
-
-def test_verdict_mirrors_for_an_expected_negative_value() -> None:
-    assert claims.verdict(-0.5, -0.1, "< 0") == "holds"
-    assert claims.verdict(0.1, 0.5, "< 0") == "contradicted"
-    assert claims.verdict(-0.1, 0.5, "< 0") == "not shown"
-    assert claims.verdict(0.1, 0.5, "> 0") == "holds"
-    assert claims.verdict(None, None, "> 0") == "not shown"
-
-
-def test_missing_key_names_file_and_key() -> None:
-    files = metric_files()
-    del files["imbalance"]["methods"]["MCBE (20)"]
-    run = claims.Run(label="r", seed=0, metrics=files, paths={
-        "evaluate": "r/evaluate.json", "imbalance": "r/imbalance.json",
-        "generalize": "r/generalize.json"})
-    with pytest.raises(claims.ClaimInputError, match=r"r/imbalance\.json.*'MCBE \(20\)'"):
-        claims.select_runs([run], strict=True)
-    files = metric_files()
-    files["evaluate"]["by_members"] = files["evaluate"]["by_members"][:2]
-    with pytest.raises(claims.ClaimInputError, match=r"by_members\[n_members=5\]"):
-        claims.extract_inputs(claims.Run(label="r", seed=0, metrics=files))
-
-
 # A `dvc exp show --json` document in DVC 3.67's schema (dvc/repo/experiments/serialize.py:
 # ExpState / ExpRange / SerializableExp), trimmed to the keys read. As DVC does, the metrics
 # hold only numbers and strings: lists such as by_members are gone.
@@ -246,41 +148,6 @@ def exp_show_document() -> list[dict[str, Any]]:
         _range(broken, None),
     ]
     return [workspace, baseline]
-
-
-def test_exp_show_document_gives_seeds_values_and_needs_the_full_files() -> None:
-    runs, notes = claims.runs_from_exp_show(exp_show_document())
-    assert [(r.label, r.seed, r.rev) for r in runs] == [
-        ("workspace", 0, "workspace"), ("commit main", 0, BASE),
-        ("experiment 'newer-exp' (rev 2222222)", 1, EXP1_NEW),
-        ("experiment 'older-exp' (rev 1111111)", 1, EXP1_OLD)]
-    assert runs[0].timestamp is None
-    assert runs[2].timestamp == datetime(2025, 1, 3, 10)
-    assert runs[2].paths["imbalance"] == "metrics/imbalance.json"
-    assert runs[2].metrics["imbalance"]["methods"]["MCBE (5)"]["multiclass"]["accuracy"] == 0.75
-    assert any("queued-exp" in n and "queued" in n for n in notes)
-    assert any("broken-exp" in n and "bad commit" in n for n in notes)
-
-    # What DVC shows is not enough: by_members was dropped.
-    with pytest.raises(claims.ClaimInputError,
-                       match=r"metrics/evaluate\.json of workspace: missing key 'by_members'"):
-        claims.select_runs(runs)
-
-    # With the full files (the command reads them from Git) the newest run of each seed wins.
-    full = [run.with_metrics(metric_files(acc=(0.80, 0.80 + 0.01 * (k + 1))))
-            for k, run in enumerate(runs)]
-    selection = claims.select_runs(full, notes=notes)
-    assert selection.seeds == [0, 1]
-    assert [r.label for r in selection.runs] == ["commit main",
-                                                 "experiment 'newer-exp' (rev 2222222)"]
-    assert any(n.startswith("seed 1: 2 runs") and "newer-exp" in n for n in selection.notes)
-    doc = claims.compute_claims(selection)
-    assert doc["a_mcbe5_vs_1_accuracy"]["values"] == pytest.approx([0.02, 0.03])
-
-
-def test_exp_show_rejects_a_document_that_is_not_a_list() -> None:
-    with pytest.raises(claims.ClaimInputError, match=r"^exps\.json: not a dvc exp show"):
-        claims.runs_from_exp_show({"rev": "workspace"}, source="exps.json")
 
 
 def _write_run(root: Path, name: str, seed: int, files: dict[str, Any]) -> Path:

@@ -151,6 +151,12 @@ def test_the_test_set_is_the_evaluate_stage_s() -> None:
     kept, removed = balanced_test_and_removed(test, seed=7)
     np.testing.assert_array_equal(kept.sequences, balanced_test_set(test, 7, "evaluate").sequences)
     assert len(kept) + len(removed) == len(test) and (removed.labels == LK).all()
+    # LK windows were drawn, and another stream draws others: equality above is no accident.
+    assert len(removed) > 0
+    other = balanced_test_set(test, 7, "generalize-i80")
+    assert len(other) == len(kept) and not np.array_equal(other.sequences, kept.sequences)
+    assert not np.array_equal(balanced_test_and_removed(test, seed=8)[0].sequences,
+                              kept.sequences)
 
 
 def test_run_imbalance_compares_all_methods_on_one_test_set() -> None:

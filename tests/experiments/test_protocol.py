@@ -24,8 +24,6 @@ from laneintent.data.windows.io import WindowSet
 from laneintent.errors import DataError
 from laneintent.evaluation.metrics import adopted_metrics
 from laneintent.experiments.protocol import (
-    balance,
-    balanced_lk_count,
     fit_network,
     run_protocol,
     score_model,
@@ -97,30 +95,6 @@ def test_sparse_lc_keeps_every_stride_th_window_from_the_change_back() -> None:
     assert sparse_lc_mask(np.full(3, LK), np.full(3, 6.0), 7).all()  # LK always kept
     with pytest.raises(ValueError):
         sparse_lc_mask(labels, ttlc, 0)
-
-
-def test_balanced_lk_count_is_the_mean_lc_class_count() -> None:
-    def labels(lcl: int, lk: int, lcr: int) -> np.ndarray:
-        return np.array([LCL] * lcl + [LK] * lk + [LCR] * lcr)
-
-    assert balanced_lk_count(labels(5, 100, 2)) == 4  # ceil(7 / 2)
-    assert balanced_lk_count(labels(6, 100, 2)) == 4
-    assert balanced_lk_count(labels(3, 100, 0)) == 3  # only the classes present count
-    assert balanced_lk_count(labels(0, 100, 0)) == 0
-
-
-def test_balance_removes_only_lk_and_keeps_the_rest_aside() -> None:
-    rng = np.random.default_rng(3)
-    labels = rng.permutation(np.array([LCL] * 9 + [LCR] * 4 + [LK] * 50))
-    kept, removed = balance(labels, np.random.default_rng(0))
-    assert np.bincount(labels[kept], minlength=3).tolist() == [9, 7, 4]
-    assert len(removed) == 43 and (labels[removed] == LK).all()
-    assert np.intersect1d(kept, removed).size == 0
-    np.testing.assert_array_equal(np.sort(np.concatenate([kept, removed])), np.arange(63))
-    again, _ = balance(labels, np.random.default_rng(0))
-    other, _ = balance(labels, np.random.default_rng(1))
-    np.testing.assert_array_equal(kept, again)
-    assert not np.array_equal(kept, other)
 
 
 def test_undersample_split_counts_exactly() -> None:

@@ -18,7 +18,6 @@ from laneintent.config import (
 from laneintent.data.schema import FEATURE_NAMES, SV_SLOTS
 from laneintent.errors import ConfigError
 from laneintent.models.baselines import (
-    AE_MLP_HEAD,
     MLPHead,
     SocialPoolingCNN,
     SocialPoolingLSTM,
@@ -132,7 +131,9 @@ def test_mlp_head_layers_follow_the_config() -> None:
                      "Linear", "RReLU", "Linear"]
     assert [m.out_features for m in head.layers if isinstance(m, nn.Linear)] == [128, 64, 32, 3]
     assert [m.p for m in head.layers if isinstance(m, nn.Dropout)] == [0.5, 0.15]
-    ae_head = MLPHead(64, AE_MLP_HEAD).eval()
+    # The authors' AE-MLP head (REFERENCE "Baselines"): PReLU throughout.
+    ae_head = MLPHead(64, MLPHeadConfig(hidden=(1024, 256, 64), batch_norm=(True, True, True),
+                                        dropout=(0.5, 0.5, 0.15), activation="prelu")).eval()
     assert ae_head(torch.zeros(2, 64)).shape == (2, 3)
     assert sum(isinstance(m, nn.PReLU) for m in ae_head.layers) == 3
 

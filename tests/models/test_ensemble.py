@@ -15,6 +15,7 @@ from sklearn.linear_model import LogisticRegression
 from sklearn.model_selection import GridSearchCV
 from sklearn.pipeline import Pipeline, make_pipeline
 from sklearn.preprocessing import StandardScaler
+from sklearn.utils._param_validation import InvalidParameterError
 from sklearn.utils.estimator_checks import parametrize_with_checks
 from threadpoolctl import threadpool_limits
 
@@ -27,7 +28,8 @@ from laneintent.config import (
     TrainingConfig,
 )
 from laneintent.models.ensemble import MultiClassBalancingEnsemble, balanced_bag_size, make_mcbe
-from laneintent.models.svm import CalibratedSVM, LinearEnsembleScorer, make_svm
+from laneintent.models.linear_scorer import LinearEnsembleScorer
+from laneintent.models.svm import CalibratedSVM, make_svm
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -308,7 +310,9 @@ def test_single_class_is_refused() -> None:
 def test_n_estimators_must_be_a_positive_integer(n_estimators: object, shown: str) -> None:
     X, y = _data({0: 20, 1: 90})
     model = MultiClassBalancingEnsemble(LogisticRegression(), n_estimators)  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match=rf"^n_estimators must be an integer >= 1, got {shown}$"):
+    with pytest.raises(InvalidParameterError,
+                       match=rf"^The 'n_estimators' parameter of MultiClassBalancingEnsemble "
+                             rf"must be an int in the range \[1, inf\)\. Got {shown} instead\.$"):
         model.fit(X, y)
 
 
@@ -401,3 +405,17 @@ def test_predict_proba_of_the_first_k_members_divides_by_k() -> None:
         np.testing.assert_allclose(model.predict_proba(X, n_members=k),
                                    own[:k].sum(axis=0) / k, rtol=1e-12)
     np.testing.assert_allclose(model.predict_proba(X, n_members=2).sum(axis=1), 1.0)
+
+
+def test_bag_size_is_the_balanced_lk_count_when_lk_is_the_majority() -> None:
+    from laneintent.data.labels import LCL, LCR, LK
+    from laneintent.data.split import balanced_lk_count
+
+    labels = np.array([LCL] * 5 + [LK] * 40 + [LCR] * 2)
+    counts = np.bincount(labels)
+    assert balanced_bag_size(counts) == balanced_lk_count(labels) == 4  # ceil(7 / 2)
+    # The two rules part where LK is not the largest class: the bag's majority is then the
+    # largest class (LCL, 10), the balanced test set's is always LK.
+    labels = np.array([LCL] * 10 + [LK] * 3 + [LCR] * 4)
+    assert balanced_bag_size(np.bincount(labels)) == 4  # ceil((3 + 4) / 2)
+    assert balanced_lk_count(labels) == 7  # ceil((10 + 4) / 2)

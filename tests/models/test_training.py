@@ -1,4 +1,4 @@
-"""The training loop (clipping, early stopping, seeds, callback), the scaler, fit_autoencoder."""
+"""The training loop (clipping, early stopping, seeds, callback) and fit_autoencoder."""
 
 from __future__ import annotations
 
@@ -11,7 +11,6 @@ from torch.optim.optimizer import register_optimizer_step_pre_hook
 from laneintent.config import AutoencoderConfig, TrainingConfig
 from laneintent.errors import ConfigError, DataError
 from laneintent.models.training import (
-    ZScoreScaler,
     encode_sequences,
     fit_autoencoder,
     resolve_device,
@@ -31,41 +30,6 @@ def trajectory_like_windows(n: int, seed: int = 0, T: int = 20, F: int = 36) -> 
     latent = coefficients[:, :, None] * basis[None]
     noise = 0.02 * rng.standard_normal((n, T, F))
     return (np.einsum("nkt,kf->ntf", latent, mixing) + noise + 5.0).astype(np.float32)
-
-
-# -- scaler ---------------------------------------------------------------------------------
-
-
-def test_scaler_uses_the_biased_std_over_all_steps() -> None:
-    x = np.random.default_rng(0).normal(3.0, 2.0, (7, 5, 4)).astype(np.float32)
-    scaler = ZScoreScaler.fit(x)
-    rows = x.reshape(-1, 4).astype(np.float64)
-    np.testing.assert_allclose(scaler.mean, rows.mean(axis=0), rtol=1e-12)
-    np.testing.assert_allclose(scaler.scale, rows.std(axis=0, ddof=0), rtol=1e-12)
-    # The unbiased one differs by sqrt(35/34) ≈ 1.4 %: clearly not what was used.
-    assert not np.allclose(scaler.scale, rows.std(axis=0, ddof=1), rtol=1e-3)
-    z = scaler.transform(x)
-    assert z.dtype == np.float32 and z.shape == x.shape
-    np.testing.assert_allclose(z.reshape(-1, 4).mean(axis=0), 0.0, atol=1e-6)
-    np.testing.assert_allclose(z.reshape(-1, 4).std(axis=0), 1.0, rtol=1e-5)
-    np.testing.assert_allclose(scaler.inverse_transform(z), x, rtol=1e-5, atol=1e-5)
-
-
-def test_scaler_chunks_give_the_same_statistics() -> None:
-    x = np.random.default_rng(1).normal(1e3, 1.0, (70_000, 3)).astype(np.float32)  # > 1 chunk
-    scaler = ZScoreScaler.fit(x)
-    np.testing.assert_allclose(scaler.mean, x.astype(np.float64).mean(axis=0), rtol=1e-12)
-    np.testing.assert_allclose(scaler.scale, x.astype(np.float64).std(axis=0), rtol=1e-9)
-    expected = ((x - scaler.mean) / scaler.scale).astype(np.float32)
-    np.testing.assert_allclose(scaler.transform(x), expected, rtol=1e-6, atol=1e-6)
-
-
-def test_constant_feature_scales_to_zero() -> None:
-    x = np.random.default_rng(2).normal(size=(10, 3, 2)).astype(np.float32)
-    x[..., 1] = np.float32(0.1)  # float32 0.1: its float64 mean is not exactly representable
-    scaler = ZScoreScaler.fit(x)
-    assert scaler.scale[1] == 1.0
-    np.testing.assert_allclose(scaler.transform(x)[..., 1], 0.0, atol=1e-7)
 
 
 # -- validation split -----------------------------------------------------------------------

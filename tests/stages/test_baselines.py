@@ -6,20 +6,17 @@ import dataclasses
 import json
 from pathlib import Path
 
-import numpy as np
-import pyarrow as pa
 import pytest
 import torch
 import yaml
 from typer.testing import CliRunner
 
-from laneintent.data.labels import CLASS_NAMES
-from laneintent.data.schema import STATIC_NAMES, SV_SLOTS, window_schema
-from laneintent.data.windows.io import WindowSet, WindowWriter
+from laneintent.data.windows.io import WindowWriter
 from laneintent.evaluation.paper import BASELINES
 from laneintent.evaluation.report import build_report
 from stages.baselines import app
 from tests.experiments.test_protocol import synthetic_windows, tiny_config
+from tests.stages.tiny import window_table
 
 SITES = ("us101", "i80")
 
@@ -30,28 +27,6 @@ def restore_torch_threads():
     threads = torch.get_num_threads()
     yield
     torch.set_num_threads(threads)
-
-
-def window_table(windows: WindowSet, split: str, site: str) -> pa.Table:
-    """A window table (``columns`` feature layout) of ``windows``, all of one split."""
-    schema = window_schema(20, "columns")
-    n = len(windows)
-    vehicle_ids = np.array([int(key.rsplit("/", 1)[1]) for key in windows.vehicles])
-    columns: dict[str, object] = {
-        "site": [site] * n, "recording": ["rec"] * n,
-        "vehicle_id": vehicle_ids, "frame": np.arange(n) + 100,
-        "label": [CLASS_NAMES[c] for c in windows.labels], "label_code": windows.labels,
-        "ttlc": windows.ttlc, "split": [split] * n, "lane_id": np.full(n, 2),
-        "local_y": np.full(n, 100.0),
-        **{f"sv_{slot}": np.full(n, -1) for slot in SV_SLOTS},
-        **{name: windows.static[:, i] for i, name in enumerate(STATIC_NAMES)},
-    }
-    flat = windows.sequences.reshape(n, -1)
-    for i, name in enumerate(schema.names[len(columns):]):
-        columns[name] = flat[:, i]
-    arrays = [pa.array(np.asarray(columns[f.name]).tolist() if f.type == pa.string()
-                       else np.asarray(columns[f.name]), type=f.type) for f in schema]
-    return pa.Table.from_arrays(arrays, schema=schema)
 
 
 def write_windows(directory: Path) -> Path:

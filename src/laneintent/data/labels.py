@@ -21,10 +21,3 @@ CLASS_CODES: Final = (LCL, LK, LCR)
 CLASS_NAMES: Final = ("LCL", "LK", "LCR")
 """Names by code: ``CLASS_NAMES[code]``."""
 N_CLASSES: Final = len(CLASS_CODES)
-
-
-def class_name(code: int) -> str:
-    """The name of label ``code`` (``0`` → ``"LCL"``); ``ValueError`` for an unknown code."""
-    if code not in CLASS_CODES:
-        raise ValueError(f"unknown label code {code!r} (expected one of {CLASS_CODES})")
-    return CLASS_NAMES[code]

@@ -122,6 +122,20 @@ def validate_trajectories(
     nulls or NaN, unknown lane ids or vehicle classes, duplicate (vehicle_id, frame) pairs,
     rows not sorted by (vehicle_id, frame) and an empty table.
     """
+    _check_columns(table, path)
+    table = _cast_to_schema(table, path)
+    _check_codes(table, path, valid_lanes)
+    _check_sorted_unique(table, path)
+    sites = pc.unique(table.column("site")).to_pylist()
+    recordings = pc.unique(table.column("recording")).to_pylist()
+    if len(sites) != 1 or len(recordings) != 1:
+        raise DataError(f"one site and recording per table expected, got {sites} / {recordings}",
+                        path=path, column="site" if len(sites) != 1 else "recording")
+    return table
+
+
+def _check_columns(table: pa.Table, path: str | Path) -> None:
+    """Exactly the columns of :data:`TRAJECTORY_SCHEMA` (any order), and at least one row."""
     expected = TRAJECTORY_SCHEMA.names
     missing = [c for c in expected if c not in table.column_names]
     if missing:
@@ -131,7 +145,11 @@ def validate_trajectories(
         raise DataError(f"unexpected column(s) {extra}", path=path, column=extra[0])
     if table.num_rows == 0:
         raise DataError("table has no rows", path=path)
-    table = table.select(expected)
+
+
+def _cast_to_schema(table: pa.Table, path: str | Path) -> pa.Table:
+    """``table`` cast to :data:`TRAJECTORY_SCHEMA`; no nulls, no NaN or infinity."""
+    table = table.select(TRAJECTORY_SCHEMA.names)
     columns = []
     for field in TRAJECTORY_SCHEMA:
         column = table.column(field.name)
@@ -151,8 +169,11 @@ def validate_trajectories(
                 raise DataError(f"not a finite number ({values[row]})", path=path, row=row,
                                 column=field.name)
         columns.append(column)
-    table = pa.Table.from_arrays(columns, schema=TRAJECTORY_SCHEMA)
+    return pa.Table.from_arrays(columns, schema=TRAJECTORY_SCHEMA)
 
+
+def _check_codes(table: pa.Table, path: str | Path, valid_lanes: Iterable[int]) -> None:
+    """Every lane id among ``valid_lanes``, every vehicle class among :data:`VEHICLE_CLASSES`."""
     lanes = table.column("lane_id").to_numpy()
     allowed = np.array(sorted(set(valid_lanes)))
     bad = ~np.isin(lanes, allowed)
@@ -167,6 +188,9 @@ def validate_trajectories(
         raise DataError(f"unknown vehicle class {classes[row]} (allowed: 1, 2, 3)",
                         path=path, row=row, column="v_class")
 
+
+def _check_sorted_unique(table: pa.Table, path: str | Path) -> None:
+    """Rows sorted by (vehicle_id, frame), each pair once."""
     vehicle = table.column("vehicle_id").to_numpy().astype(np.int64)
     frame = table.column("frame").to_numpy().astype(np.int64)
     if len(vehicle) > 1:
@@ -183,12 +207,6 @@ def validate_trajectories(
             column = "vehicle_id" if dv[row - 1] < 0 else "frame"
             raise DataError("rows are not sorted by (vehicle_id, frame)", path=path, row=row,
                             column=column)
-    sites = pc.unique(table.column("site")).to_pylist()
-    recordings = pc.unique(table.column("recording")).to_pylist()
-    if len(sites) != 1 or len(recordings) != 1:
-        raise DataError(f"one site and recording per table expected, got {sites} / {recordings}",
-                        path=path, column="site" if len(sites) != 1 else "recording")
-    return table
 
 
 # ---------------------------------------------------------------------------------------------
@@ -221,6 +239,8 @@ longitudinal velocity (m/s), lateral velocity (m/s)."""
 
 FEATURE_NAMES = TV_FEATURES + tuple(f"{slot}_{name}" for slot in SV_SLOTS for name in SV_FEATURES)
 """The 36 sequential features in storage order (index ``f`` of a window's ``(T, F)`` array)."""
+N_FEATURES = len(FEATURE_NAMES)
+"""Sequential features per time step (36)."""
 
 STATIC_NAMES = (
     "class_m",
@@ -233,6 +253,9 @@ STATIC_NAMES = (
 )
 """The 7 static one-hot features (paper Table "Static feature selection"): vehicle class
 motorcycle/automobile/truck, left lane exists no/yes, right lane exists no/yes."""
+
+N_STATIC_FEATURES = len(STATIC_NAMES)
+"""Static columns per window (7): the ``S`` of ``static (N, S)`` and of AE-SVM★'s input."""
 
 WINDOW_STEPS = 20
 """Time steps per window with the default parameters (40 history frames, every 2nd kept)."""

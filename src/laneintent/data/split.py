@@ -4,15 +4,22 @@ The paper splits 75 % / 25 % by vehicle id so that no vehicle contributes window
 (§III-B), and balances its test set by discarding LK windows at random (authors: LK count = half
 the LC count). A vehicle is the triple (site, recording, vehicle id): ids restart in every
 NGSIM recording.
+
+The one balancing rule — LK count = the mean count of the minority (LC) classes, rounded up,
+the size of an MCBE bag's majority subset (Algorithm 1) — lives here: :func:`mean_minority_count`
+(the arithmetic, also behind :func:`laneintent.models.ensemble.balanced_bag_size`),
+:func:`balanced_lk_count`, :func:`balance` and :func:`seeded_balance` (the seeded stream that
+``evaluate``, ``generalize``, the transfer experiments and the imbalance comparators share).
 """
 
 from __future__ import annotations
 
 import zlib
+from collections.abc import Sequence
 
 import numpy as np
 
-from laneintent.data.labels import LK
+from laneintent.data.labels import LCL, LCR, LK, N_CLASSES
 
 
 def rng_for(seed: int, *keys: str | int) -> np.random.Generator:
@@ -68,11 +75,6 @@ def split_vehicles(
     return is_test
 
 
-def split_labels(is_test: np.ndarray) -> np.ndarray:
-    """``"train"``/``"test"`` strings for a boolean test mask (same shape)."""
-    return np.where(is_test, "test", "train")
-
-
 def balance_lk(labels: np.ndarray, target: int, rng: np.random.Generator) -> np.ndarray:
     """Discard LK windows at random until ``target`` remain; return the kept indices, sorted.
 
@@ -95,3 +97,87 @@ def balance_lk(labels: np.ndarray, target: int, rng: np.random.Generator) -> np.
     kept = np.concatenate([np.flatnonzero(labels != LK), lk])
     kept.sort()
     return kept
+
+
+def mean_minority_count(minority_counts: Sequence[int]) -> int:
+    """``⌈mean(minority_counts)⌉`` by exact integer ceiling; 0 for no classes.
+
+    The size of a balanced majority subset: Algorithm 1's ``⌈(1/μ) Σ_j n_j+⌉`` over the ``μ``
+    minority classes.
+
+    Examples
+    --------
+    >>> mean_minority_count([5, 2]), mean_minority_count([3]), mean_minority_count([])
+    (4, 3, 0)
+    """
+    total = int(sum(int(n) for n in minority_counts))
+    n_classes = len(minority_counts)
+    # Integer ceiling: equals math.ceil(total / n_classes) for these counts (n_classes <= 2 and
+    # totals far below 2**53 for label vectors), and stays exact beyond.
+    return -(-total // n_classes) if n_classes else 0
+
+
+def balanced_lk_count(labels: np.ndarray) -> int:
+    """LK windows of a balanced set: ``⌈mean over the LC classes present of their counts⌉``.
+
+    The size of an MCBE bag's majority subset (Algorithm 1, ``μ`` minority classes); with both
+    LC classes present it is ``⌈(n_LCL + n_LCR) / 2⌉``, the authors' "half the LC count". 0
+    without LC windows. LK is the majority by definition here, whatever the counts (unlike
+    :func:`~laneintent.models.ensemble.balanced_bag_size`, which takes the largest class).
+
+    Parameters
+    ----------
+    labels
+        Label codes, shape ``(N,)``.
+    """
+    counts = np.bincount(np.asarray(labels, dtype=np.int64), minlength=N_CLASSES)
+    return mean_minority_count([int(counts[c]) for c in (LCL, LCR) if counts[c] > 0])
+
+
+def balance(labels: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Remove LK windows at random down to :func:`balanced_lk_count`.
+
+    Draws as :func:`balance_lk` (one ``rng.choice`` without replacement, only when there are
+    more LK windows than the target).
+
+    Parameters
+    ----------
+    labels
+        Label codes, shape ``(N,)``.
+    rng
+        Source of the LK choice (see :func:`rng_for`).
+
+    Returns
+    -------
+    kept, removed
+        Sorted positions into ``labels``: the balanced set, and the LK windows removed from
+        it; together they are every position, once.
+    """
+    labels = np.asarray(labels)
+    kept = balance_lk(labels, balanced_lk_count(labels), rng)
+    removed = np.setdiff1d(np.arange(len(labels)), kept, assume_unique=True)
+    return kept, removed
+
+
+def seeded_balance(labels: np.ndarray, seed: int,
+                   purpose: str = "test") -> tuple[np.ndarray, np.ndarray]:
+    """:func:`balance` with the generator ``rng_for(seed, "balance", purpose)``.
+
+    The one stream of the balanced test sets: ``evaluate`` uses ``purpose="evaluate"``, and the
+    imbalance comparators score on that same set by passing the same purpose.
+
+    Parameters
+    ----------
+    labels
+        Label codes, shape ``(N,)``.
+    seed
+        ``base.seed``.
+    purpose
+        Names the set (e.g. ``"evaluate"``, ``"generalize-i80"``).
+
+    Returns
+    -------
+    kept, removed
+        As :func:`balance`.
+    """
+    return balance(labels, rng_for(seed, "balance", purpose))

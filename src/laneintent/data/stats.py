@@ -1,4 +1,4 @@
-"""Summary figures of trajectory tables, as reported in ``metrics/download.json``."""
+"""Summary figures of trajectory tables and their site totals, as in ``metrics/download.json``."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import pyarrow as pa
 
 from laneintent.data.lanechanges import find_lane_changes
 from laneintent.data.sites import SiteGeometry
+from laneintent.data.sources.ngsim_format import REPAIR_KEYS
 
 SLOW_SPEED_M_S = 5.0
 """Below this a row counts as queued traffic (18 km/h, 11 mph)."""
@@ -51,3 +52,25 @@ def trajectory_figures(table: pa.Table, geometry: SiteGeometry,
         "slow_share": float(np.mean(speed < SLOW_SPEED_M_S)) if len(speed) else 0.0,
         "duration_s": float((frame.max() - frame.min() + 1) / 10.0) if len(frame) else 0.0,
     }
+
+
+def site_totals(per_recording: dict[str, dict[str, float]]) -> dict[str, float]:
+    """Sums over a site's recordings; lane changes per vehicle and the row-weighted mean speed
+    over all of them.
+
+    ``per_recording`` maps a recording to its :func:`trajectory_figures` plus its repair counts
+    (:data:`~laneintent.data.sources.ngsim_format.REPAIR_KEYS`; a missing one counts 0). Rows,
+    vehicles, left and right lane changes and every repair count are summed;
+    ``lane_changes_per_vehicle`` (4 decimals) and ``speed_mean_m_s`` (3 decimals) are 0 for a
+    site without vehicles or rows.
+    """
+    summed = ["rows", "vehicles", "lane_changes_left", "lane_changes_right",
+              *REPAIR_KEYS]
+    total = {key: sum(r.get(key, 0) for r in per_recording.values()) for key in summed}
+    changes = total["lane_changes_left"] + total["lane_changes_right"]
+    total["lane_changes_per_vehicle"] = round(changes / total["vehicles"], 4) if total[
+        "vehicles"] else 0.0
+    rows = total["rows"]
+    total["speed_mean_m_s"] = round(sum(r.get("speed_mean_m_s", 0.0) * r.get("rows", 0)
+                                        for r in per_recording.values()) / rows, 3) if rows else 0.0
+    return total

@@ -18,8 +18,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-CLASS_NAMES = ("LCL", "LK", "LCR")
-LK = 1
+from laneintent.data.labels import CLASS_NAMES, LK
 
 
 def _safe_div(num: float, den: float) -> float:

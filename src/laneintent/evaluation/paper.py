@@ -5,6 +5,8 @@ All on the real NGSIM US-101 and I-80 data; see ``shared/REFERENCE.md`` for thei
 
 from __future__ import annotations
 
+from laneintent.data.labels import CLASS_NAMES
+
 DISTRIBUTION = {
     "us101": {"LCL": 30281, "LCR": 19034, "LK": 874245},
     "i80": {"LCL": 48284, "LCR": 10938, "LK": 882017},
@@ -37,9 +39,8 @@ BASELINES = {
 
 
 def _gen(p: tuple[float, float, float], r: tuple[float, float, float], acc: float) -> dict:
-    names = ("LCL", "LK", "LCR")
-    return {"precision": dict(zip(names, p, strict=True)),
-            "recall": dict(zip(names, r, strict=True)), "accuracy": acc}
+    return {"precision": dict(zip(CLASS_NAMES, p, strict=True)),
+            "recall": dict(zip(CLASS_NAMES, r, strict=True)), "accuracy": acc}
 
 
 GENERALIZATION = {

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from laneintent.artifacts import atomic_path, write_text
-from laneintent.evaluation.metrics import CLASS_NAMES
+from laneintent.data.labels import CLASS_NAMES
 
 
 def _csv(rows: list[dict[str, object]]) -> str:

@@ -5,9 +5,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from laneintent.data.labels import CLASS_NAMES
 from laneintent.evaluation import paper
-
-CLASS_NAMES = ("LCL", "LK", "LCR")
 
 
 def _f(value: float | None) -> str:

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from laneintent.config import EvaluateConfig
+from laneintent.data.labels import CLASS_NAMES
 from laneintent.evaluation.events import event_bootstrap, event_outcomes, event_summary
 from laneintent.evaluation.metrics import (
     adopted_counts,
@@ -117,7 +118,7 @@ def evaluate_members(
         "n_members": n_members,
         "n_windows": int(len(y_true)),
         "class_counts": {name: int(np.sum(y_true == code))
-                         for code, name in enumerate(("LCL", "LK", "LCR"))},
+                         for code, name in enumerate(CLASS_NAMES)},
         **summary,
         "by_members": by_members,
         "calibration": {

@@ -1,5 +1,7 @@
-"""The model-building steps shared by ``train_ae``, ``train_mcbe``, ``evaluate``, ``generalize``
-and the :class:`~laneintent.predictor.Predictor`: one implementation, called from each.
+"""The classifier-side model-building steps shared by ``train_mcbe``, ``evaluate``,
+``generalize``, ``transfer`` and the :class:`~laneintent.predictor.Predictor`: one
+implementation, called from each (the autoencoder of the ``shared`` placement is trained by
+:mod:`laneintent.experiments.shared_ae`).
 
 They work on a :class:`~laneintent.data.windows.io.WindowSet`, the modelling view of window files
 (arrays only; :func:`~laneintent.data.windows.io.load_window_set`). The classifier input
@@ -15,45 +17,28 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from laneintent.config import AETrainConfig, MCBEConfig
-from laneintent.data.labels import LK
-from laneintent.data.split import balance_lk, rng_for
+from laneintent.data.split import rng_for, seeded_balance
 from laneintent.models.autoencoder import LSTMAutoencoder
 from laneintent.models.encoder import SequenceEncoder, flatten_windows
 from laneintent.models.ensemble import MultiClassBalancingEnsemble, make_mcbe
-from laneintent.models.training import EpochCallback, TrainingHistory, ZScoreScaler, fit_autoencoder
+from laneintent.models.scaling import ZScoreScaler
 
 if TYPE_CHECKING:
     from laneintent.data.windows.io import WindowSet
 
 
 def balanced_test_index(labels: np.ndarray, seed: int, purpose: str = "test") -> np.ndarray:
-    """Rows kept when LK windows are discarded at random until LK = the mean of the LC class
-    counts (as the authors). The mean is taken over the LC classes present; seeded by ``seed``
-    and ``purpose``."""
-    counts = [int(np.sum(labels == code)) for code in np.unique(labels) if code != LK]
-    target = int(np.ceil(np.mean(counts))) if counts else 0
-    return balance_lk(labels, target, rng_for(seed, "balance", purpose))
+    """Sorted rows of ``labels`` ``(N,)`` kept when LK is cut at random to the mean LC count.
+
+    The authors' balanced test set: the ``kept`` of
+    :func:`laneintent.data.split.seeded_balance`, seeded by ``seed`` and ``purpose``.
+    """
+    return seeded_balance(labels, seed, purpose)[0]
 
 
 def balanced_test_set(windows: WindowSet, seed: int, purpose: str = "test") -> WindowSet:
     """``windows`` restricted to :func:`balanced_test_index`."""
     return windows.take(balanced_test_index(windows.labels, seed, purpose))
-
-
-def train_autoencoder(windows: WindowSet, config: AETrainConfig, seed: int,
-                      callback: EpochCallback | None = None, progress: bool = True
-                      ) -> tuple[LSTMAutoencoder, ZScoreScaler, TrainingHistory]:
-    """The ``shared`` autoencoder on the given (training) windows, validated by vehicle.
-
-    At most ``config.max_windows`` windows (a seeded random subset) when that is set.
-    """
-    if config.max_windows and len(windows) > config.max_windows:
-        chosen = rng_for(seed, "autoencoder", "subset").choice(
-            len(windows), size=config.max_windows, replace=False)
-        windows = windows.take(np.sort(chosen))
-    return fit_autoencoder(windows.sequences, config.model, config.training,
-                           int(rng_for(seed, "autoencoder").integers(2**31 - 1)),
-                           groups=windows.vehicles, callback=callback, progress=progress)
 
 
 def shared_encoder(model: LSTMAutoencoder, scaler: ZScoreScaler, mcbe: MCBEConfig,

@@ -51,10 +51,10 @@ from sklearn.utils.class_weight import compute_class_weight
 
 from laneintent.config import BaselinesConfig, EvaluateConfig, ImbalanceConfig, SVMConfig
 from laneintent.data.labels import CLASS_NAMES, LK, N_CLASSES
-from laneintent.data.split import rng_for
+from laneintent.data.split import balanced_lk_count, rng_for, seeded_balance
 from laneintent.data.windows.io import WindowSet
 from laneintent.evaluation.summary import bootstrap_summary, classification_summary
-from laneintent.experiments.protocol import aligned_proba, balance, balanced_lk_count, derive_seed
+from laneintent.experiments.protocol import aligned_proba, derive_seed
 from laneintent.models.encoder import SequenceEncoder, flatten_windows
 from laneintent.models.ensemble import MultiClassBalancingEnsemble
 from laneintent.models.svm import make_svm
@@ -177,12 +177,9 @@ def training_composition(estimator: Any, y: np.ndarray,
 
 def comparator_proba(estimator: Any, X: np.ndarray, n_members: int | None) -> np.ndarray:
     """``(N, 3)`` class probabilities of a fitted comparator (MCBE: its first ``n_members``)."""
-    if n_members is None or len(X) == 0:
+    if n_members is None:
         return aligned_proba(estimator, X)
-    proba = estimator.predict_proba(X, n_members=n_members)
-    out = np.zeros((len(X), N_CLASSES))
-    out[:, np.asarray(estimator.classes_, dtype=np.int64)] = proba
-    return out
+    return aligned_proba(estimator, X, n_members=n_members)
 
 
 def fit_encoder(train: WindowSet, config: BaselinesConfig, seed: int, *,
@@ -215,11 +212,11 @@ def encode(encoder: SequenceEncoder, windows: WindowSet) -> np.ndarray:
 def balanced_test_and_removed(test_windows: WindowSet, seed: int) -> tuple[WindowSet, WindowSet]:
     """The ``evaluate`` stage's balanced test set, and the LK windows it leaves out.
 
-    The same rule and random stream as :func:`laneintent.experiments.ae_svm.balanced_test_set` with
-    purpose ``"evaluate"``, so the comparators are scored on the windows of
-    ``metrics/evaluate.json``.
+    :func:`laneintent.data.split.seeded_balance` with purpose ``"evaluate"``, the call behind
+    :func:`laneintent.experiments.ae_svm.balanced_test_set` in the ``evaluate`` stage, so the
+    comparators are scored on the windows of ``metrics/evaluate.json``.
     """
-    kept, removed = balance(test_windows.labels, rng_for(seed, "balance", "evaluate"))
+    kept, removed = seeded_balance(test_windows.labels, seed, "evaluate")
     return test_windows.take(kept), test_windows.take(removed)
 
 

@@ -10,7 +10,8 @@ AE-SVM★ "using the data selection strategies found in prior works":
 3. training and test set (the vehicle-disjoint split of ``preprocess``) balanced by removing LK
    windows at random until the LK count equals the mean count of the LC classes — the size of
    an MCBE bag's LK subset (Algorithm 1) and the authors' balanced test set
-   (:func:`undersample`); the removed LK windows are kept aside;
+   (:func:`undersample`, by :func:`laneintent.data.split.balance`); the removed LK windows are
+   kept aside;
 4. every model trained on the balanced training set: the networks with cross-entropy by the
    shared loop (:func:`fit_network`), AE-SVM/AE-SVM★ as one autoencoder + one SVM
    (:func:`fit_ae_svms`);
@@ -21,7 +22,6 @@ AE-SVM★ "using the data selection strategies found in prior works":
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -32,17 +32,17 @@ import torch
 from torch import nn
 
 from laneintent.config import BaselinesConfig, EvaluateConfig, TrainingConfig
-from laneintent.data.labels import LCL, LCR, LK, N_CLASSES
-from laneintent.data.split import balance_lk, rng_for
+from laneintent.data.labels import LK, N_CLASSES
+from laneintent.data.split import balance, rng_for
 from laneintent.data.windows.io import WindowSet
 from laneintent.errors import DataError
 from laneintent.evaluation.summary import bootstrap_summary, classification_summary
 from laneintent.models.baselines import SocialPoolingCNN, SocialPoolingLSTM, VanillaCNN
 from laneintent.models.encoder import SequenceEncoder
+from laneintent.models.scaling import ZScoreScaler
 from laneintent.models.svm import make_svm
 from laneintent.models.training import (
     TrainingHistory,
-    ZScoreScaler,
     encode_sequences,
     fit_autoencoder,
     seeded_torch,
@@ -80,30 +80,6 @@ def sparse_lc_mask(labels: np.ndarray, ttlc: np.ndarray, stride_frames: int) -> 
     labels = np.asarray(labels)
     frames = np.rint(np.asarray(ttlc, dtype=np.float64) * 10).astype(np.int64)
     return (labels == LK) | ((frames - 1) % stride_frames == 0)
-
-
-def balanced_lk_count(labels: np.ndarray) -> int:
-    """LK windows of a balanced set: ``⌈mean over the LC classes present of their counts⌉``.
-
-    The size of an MCBE bag's majority subset (Algorithm 1, ``μ`` minority classes); with both
-    LC classes present it is ``⌈(n_LCL + n_LCR) / 2⌉``, the authors' "half the LC count". 0
-    without LC windows.
-    """
-    counts = np.bincount(np.asarray(labels, dtype=np.int64), minlength=N_CLASSES)
-    present = [int(counts[c]) for c in (LCL, LCR) if counts[c] > 0]
-    return math.ceil(sum(present) / len(present)) if present else 0
-
-
-def balance(labels: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Remove LK windows at random down to :func:`balanced_lk_count`.
-
-    Returns ``(kept, removed)``: sorted positions into ``labels``; ``removed`` are LK windows
-    only, and together with ``kept`` they are every position.
-    """
-    labels = np.asarray(labels)
-    kept = balance_lk(labels, balanced_lk_count(labels), rng)
-    removed = np.setdiff1d(np.arange(len(labels)), kept, assume_unique=True)
-    return kept, removed
 
 
 def undersample_split(labels: np.ndarray, ttlc: np.ndarray, lc_stride_frames: int,
@@ -263,14 +239,15 @@ class AESVMs:
         return aligned_proba(self.svm_static, np.hstack([encodings, static]))
 
 
-def aligned_proba(estimator: Any, X: np.ndarray) -> np.ndarray:
-    """``estimator.predict_proba(X)`` with one column per label code ``(N, 3)``.
+def aligned_proba(estimator: Any, X: np.ndarray, **predict_options: Any) -> np.ndarray:
+    """``estimator.predict_proba(X, **predict_options)`` with one column per label code ``(N, 3)``.
 
-    A class missing from the training set (e.g. no LCR on I-80) gets probability 0.
+    A class missing from the training set (e.g. no LCR on I-80) gets probability 0. The one
+    label-code alignment of the experiments (the imbalance comparators pass ``n_members``).
     """
     if len(X) == 0:
         return np.zeros((0, N_CLASSES))
-    proba = np.asarray(estimator.predict_proba(X), dtype=np.float64)
+    proba = np.asarray(estimator.predict_proba(X, **predict_options), dtype=np.float64)
     out = np.zeros((proba.shape[0], N_CLASSES))
     out[:, np.asarray(estimator.classes_, dtype=np.int64)] = proba
     return out

@@ -38,10 +38,9 @@ from laneintent.config import (
     VanillaCNNConfig,
 )
 from laneintent.data.labels import N_CLASSES
-from laneintent.data.schema import FEATURE_NAMES, SV_FEATURES, SV_SLOTS, TV_FEATURES
+from laneintent.data.schema import N_FEATURES, SV_FEATURES, SV_SLOTS, TV_FEATURES
 
 __all__ = [
-    "AE_MLP_HEAD",
     "MLPHead",
     "MLPHeadConfig",
     "SocialPoolingCNN",
@@ -56,14 +55,6 @@ __all__ = [
 N_TV = len(TV_FEATURES)
 N_SV = len(SV_FEATURES)
 N_SLOTS = len(SV_SLOTS)
-N_FEATURES = len(FEATURE_NAMES)
-
-AE_MLP_HEAD = MLPHeadConfig(
-    hidden=(1024, 256, 64), batch_norm=(True, True, True), dropout=(0.5, 0.5, 0.15),
-    activation="prelu",
-)
-"""The authors' AE-MLP classifier head (REFERENCE "Baselines"), for an MLP on encodings."""
-
 
 def _check_windows(x: torch.Tensor, seq_len: int) -> None:
     if x.ndim != 3 or tuple(x.shape[1:]) != (seq_len, N_FEATURES):

@@ -1,70 +1,36 @@
-"""Model artifacts that load without executing code: no pickle anywhere.
+"""The autoencoder checkpoint of the ``shared`` placement: loads without executing code.
 
-Autoencoder checkpoint (``shared`` placement)
-    One safetensors file: the autoencoder's weights (``model.*``), the z-score statistics
-    (``scaler.mean``, ``scaler.scale``) and, in the file's JSON metadata, the architecture
-    (:class:`~laneintent.config.AutoencoderConfig`), optionally the training history and a
-    format tag. Self-describing: :func:`load_autoencoder` needs nothing else.
-Ensemble directory
-    ``ensemble.skops`` (the fitted :class:`~laneintent.models.ensemble.MultiClassBalancingEnsemble`
-    in skops' format: a zip of JSON and ``.npy`` arrays) and ``ensemble.json``, a manifest
-    with the classes, bag sizes, library versions and the file's SHA-256. Loading accepts
-    only the types in :data:`TRUSTED_TYPES` (plus any passed explicitly): a file naming
-    another type is refused before anything in it is built.
+One safetensors file: the autoencoder's weights (``model.*``), the z-score statistics
+(``scaler.mean``, ``scaler.scale``) and, in the file's JSON metadata, the architecture
+(:class:`~laneintent.config.AutoencoderConfig`), optionally the training history and a format
+tag. Self-describing: :func:`load_autoencoder` needs nothing else. No pickle anywhere.
+
+The fitted ensemble is stored apart, in :mod:`laneintent.models.archive`; this module imports
+no classifier code, so the ``train_ae`` stage depends on none.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import io
 import json
 import struct
-import zipfile
-from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
 
-import numpy as np
 import safetensors
 import safetensors.torch
-import sklearn
-import skops
-import skops.io
 import torch
 
-from laneintent.artifacts import atomic_path, write_json
+from laneintent.artifacts import atomic_path
 from laneintent.config import AutoencoderConfig, parse_section
 from laneintent.errors import ConfigError, DataError
 from laneintent.models.autoencoder import LSTMAutoencoder
-from laneintent.models.ensemble import MultiClassBalancingEnsemble
-from laneintent.models.training import TrainingHistory, ZScoreScaler
+from laneintent.models.scaling import ZScoreScaler
+from laneintent.models.training import TrainingHistory
 
 AUTOENCODER_FORMAT = "laneintent-autoencoder"
-ENSEMBLE_FORMAT = "laneintent-mcbe"
 FORMAT_VERSION = 1
 AUTOENCODER_FILE = "autoencoder.safetensors"
 """File name of the shared autoencoder checkpoint in a `models/ae` directory."""
-ENSEMBLE_FILE = "ensemble.skops"
-MANIFEST_FILE = "ensemble.json"
-
-TRUSTED_TYPES: tuple[str, ...] = (
-    "laneintent.models.ensemble.MultiClassBalancingEnsemble",
-    "laneintent.models.svm.CalibratedSVM",
-    "laneintent.models.svm.PrimalLinearSVC",
-    "laneintent.models.encoder.SequenceEncoder",
-    "sklearn.calibration.CalibratedClassifierCV",
-    "sklearn.calibration._CalibratedClassifier",
-    "sklearn.calibration._SigmoidCalibration",
-    "sklearn.model_selection._split.StratifiedKFold",
-    "sklearn.pipeline.Pipeline",
-    "sklearn.svm._classes.SVC",
-)
-"""Types an ensemble file may contain (besides the builtins and numpy types skops trusts)."""
-
-
-# ---------------------------------------------------------------------------------------------
-# autoencoder checkpoint
 
 
 def save_autoencoder(
@@ -153,137 +119,3 @@ def load_autoencoder(
     history = (TrainingHistory.from_dict(json.loads(metadata["history"]))
                if "history" in metadata else None)
     return model.eval(), scaler, history
-
-
-# ---------------------------------------------------------------------------------------------
-# ensemble
-
-
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with path.open("rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
-def save_ensemble(directory: str | Path, ensemble: MultiClassBalancingEnsemble) -> None:
-    """Write a fitted ensemble to ``directory`` (``ensemble.skops`` + ``ensemble.json``).
-
-    Both files are written atomically, the manifest last; it records the archive's SHA-256,
-    so a crash between the two is detected at load time instead of mixing two versions.
-    """
-    if not hasattr(ensemble, "estimators_"):
-        raise ValueError("save_ensemble needs a fitted ensemble")
-    directory = Path(directory)
-    archive = directory / ENSEMBLE_FILE
-    with atomic_path(archive) as tmp:
-        Path(tmp).write_bytes(_canonical_skops(skops.io.dumps(ensemble)))
-    untrusted = sorted(skops.io.get_untrusted_types(file=archive))
-    # Recorded, not refused: load_ensemble accepts these only when passed as `trusted=`.
-    unknown = sorted(set(untrusted) - set(TRUSTED_TYPES))
-    manifest = {
-        "format": ENSEMBLE_FORMAT,
-        "format_version": FORMAT_VERSION,
-        "archive": ENSEMBLE_FILE,
-        "archive_sha256": _sha256(archive),
-        "classes": np.asarray(ensemble.classes_).tolist(),
-        "n_estimators": len(ensemble.estimators_),
-        "majority_class": np.asarray(ensemble.majority_class_).tolist(),
-        "class_counts": ensemble.class_counts_.tolist(),
-        "n_majority_per_bag": int(ensemble.n_majority_per_bag_),
-        "bag_sizes": [len(bag) for bag in ensemble.bags_],
-        "n_features_in": int(ensemble.n_features_in_),
-        "types": untrusted,
-        "types_outside_default_trust": unknown,
-        "versions": {"sklearn": sklearn.__version__, "skops": skops.__version__,
-                     "torch": torch.__version__},
-    }
-    write_json(manifest, directory / MANIFEST_FILE)
-
-
-def _canonical_skops(archive: bytes) -> bytes:
-    """A skops archive rewritten so that the same ensemble always gives the same bytes.
-
-    skops names nodes and array files after ``id()`` of the objects (memory addresses) and
-    stamps zip entries with the current time, so every run would write a different file (and
-    DVC hash). Here the ids become 1, 2, ... in schema order (a bijection, so shared references
-    stay shared), array files are renamed to match, and every entry gets a fixed timestamp.
-    """
-    with zipfile.ZipFile(io.BytesIO(archive)) as source:
-        schema = json.loads(source.read("schema.json"))
-        new_ids: dict[int, int] = {}
-        renamed: dict[str, str] = {}
-
-        def renumber(node: Any) -> None:
-            if isinstance(node, dict):
-                if "__id__" in node:
-                    node["__id__"] = new_ids.setdefault(node["__id__"], len(new_ids) + 1)
-                    if isinstance(node.get("file"), str):
-                        suffix = node["file"][node["file"].find("."):]
-                        renamed[node["file"]] = f"{node['__id__']}{suffix}"
-                        node["file"] = renamed[node["file"]]
-                for value in node.values():
-                    renumber(value)
-            elif isinstance(node, list):
-                for value in node:
-                    renumber(value)
-
-        renumber(schema)
-        out = io.BytesIO()
-        with zipfile.ZipFile(out, "w") as target:
-            for info in sorted(source.infolist(), key=lambda i: renamed.get(i.filename,
-                                                                            i.filename)):
-                name = renamed.get(info.filename, info.filename)
-                data = (json.dumps(schema, indent=2).encode() if name == "schema.json"
-                        else source.read(info.filename))
-                entry = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
-                entry.compress_type = info.compress_type
-                target.writestr(entry, data)
-    return out.getvalue()
-
-
-def load_ensemble(
-    directory: str | Path, *, trusted: Iterable[str] = ()
-) -> MultiClassBalancingEnsemble:
-    """Read a :func:`save_ensemble` directory.
-
-    Parameters
-    ----------
-    directory
-        Holds ``ensemble.skops`` and ``ensemble.json``.
-    trusted
-        Fully qualified type names to accept besides :data:`TRUSTED_TYPES` (e.g. a base
-        estimator of your own). The list is never read from the file itself.
-    """
-    directory = Path(directory)
-    manifest_path = directory / MANIFEST_FILE
-    archive = directory / ENSEMBLE_FILE
-    try:
-        manifest: dict[str, Any] = json.loads(manifest_path.read_text())
-    except FileNotFoundError:
-        raise DataError("ensemble manifest not found", path=manifest_path) from None
-    except json.JSONDecodeError as exc:
-        raise DataError(f"not valid JSON: {exc}", path=manifest_path) from None
-    if manifest.get("format") != ENSEMBLE_FORMAT:
-        raise DataError(f"not a laneintent ensemble manifest (format "
-                        f"{manifest.get('format')!r})", path=manifest_path)
-    if manifest.get("format_version") != FORMAT_VERSION:
-        raise DataError(f"unsupported ensemble version {manifest.get('format_version')!r} "
-                        f"(this laneintent reads {FORMAT_VERSION})", path=manifest_path)
-    if not archive.exists():
-        raise DataError("ensemble archive not found", path=archive)
-    if _sha256(archive) != manifest.get("archive_sha256"):
-        raise DataError("archive does not match its manifest (SHA-256 differs): "
-                        "an interrupted or mixed save", path=archive)
-    allowed = set(TRUSTED_TYPES) | set(trusted)
-    found = skops.io.get_untrusted_types(file=archive)
-    refused = sorted(set(found) - allowed)
-    if refused:
-        raise DataError(f"refusing to load untrusted type {refused[0]!r} "
-                        f"(pass trusted=[...] to accept it)", path=archive)
-    ensemble = skops.io.load(archive, trusted=sorted(found))
-    if not isinstance(ensemble, MultiClassBalancingEnsemble):
-        raise DataError(f"archive holds a {type(ensemble).__name__}, not an ensemble",
-                        path=archive)
-    return ensemble

@@ -36,9 +36,9 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from laneintent.config import AutoencoderConfig, TrainingConfig
 from laneintent.models.autoencoder import LSTMAutoencoder, LSTMEncoder
+from laneintent.models.scaling import ZScoreScaler
 from laneintent.models.training import (
     TrainingHistory,
-    ZScoreScaler,
     encode_sequences,
     fit_autoencoder,
 )

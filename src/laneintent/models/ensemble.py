@@ -9,40 +9,38 @@ from __future__ import annotations
 import dataclasses
 import numbers
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from joblib import Parallel, delayed
-from sklearn.base import BaseEstimator, ClassifierMixin, clone
+from sklearn.base import BaseEstimator, ClassifierMixin, _fit_context, clone
 from sklearn.utils import check_random_state
+from sklearn.utils._param_validation import HasMethods, Interval
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from laneintent.models.svm import LinearEnsembleScorer
+from laneintent.data.schema import N_STATIC_FEATURES
+from laneintent.data.split import mean_minority_count
+from laneintent.models.linear_scorer import LinearEnsembleScorer
 
 if TYPE_CHECKING:
     from laneintent.config import AETrainConfig, MCBEConfig
 
 _MAX_SEED = np.iinfo(np.int32).max
 
-N_STATIC_FEATURES = 7
-"""Static one-hot features per window (paper Table II): class M/A/T, left lane exists yes/no,
-right lane exists yes/no."""
-
 
 def balanced_bag_size(class_counts: Sequence[int]) -> int:
     """Majority samples per bag, ``⌈(1/μ) Σ_j n_j+⌉`` over the μ minority classes.
 
     The majority class is the largest (the first in ``class_counts`` order on a tie); every
-    other class is a minority class. Exact integer ceiling.
+    other class is a minority class. Exact integer ceiling
+    (:func:`laneintent.data.split.mean_minority_count`, the rule of the balanced LK count too).
     """
     counts = np.asarray(class_counts, dtype=np.int64)
     if counts.ndim != 1 or len(counts) < 2 or np.any(counts < 1):
         raise ValueError(f"need counts >= 1 of at least 2 classes, got {counts.tolist()}")
     majority = int(np.argmax(counts))
-    minority_total = int(counts.sum() - counts[majority])
-    n_minority_classes = len(counts) - 1
-    return -(-minority_total // n_minority_classes)
+    return mean_minority_count(np.delete(counts, majority).tolist())
 
 
 def _set_random_states(estimator: BaseEstimator, rng: np.random.RandomState) -> None:
@@ -91,9 +89,15 @@ class MultiClassBalancingEnsemble(ClassifierMixin, BaseEstimator):
     n_estimators : int, default=10
         Number of base learners β (the paper: 1 … 20).
     random_state : int, RandomState instance or None, default=None
-        Draws one seed per member, in member order; a member's seed draws its majority
-        subset and then the ``random_state`` parameters of its base learner (nested ones
-        too). Member ``i`` is therefore the same for every ``n_estimators > i``.
+        Draws one seed per member, in member order: ``rng.randint(2**31 - 1)`` of
+        ``rng = sklearn.utils.check_random_state(random_state)``. Member ``i``'s seed seeds
+        ``member_rng = numpy.random.RandomState(seed_i)``, which draws its majority subset,
+        ``member_rng.choice(majority_rows, n_majority_per_bag_, replace=False)`` over the
+        majority class's row indices in increasing order, and then one seed
+        ``member_rng.randint(2**31 - 1)`` for each ``random_state`` parameter of its base
+        learner (nested ones too, e.g. ``svm__random_state``) in sorted parameter-name order.
+        The bag is the sorted union of all minority rows and that subset. Member ``i`` is
+        therefore the same for every ``n_estimators > i``.
     n_jobs : int, default=None
         Members trained in parallel by joblib (``None`` = 1, ``-1`` = all cores).
     verbose : int, default=0
@@ -141,6 +145,14 @@ class MultiClassBalancingEnsemble(ClassifierMixin, BaseEstimator):
     (2, 3)
     """
 
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "estimator": [HasMethods(["fit", "predict_proba"]), None],
+        "n_estimators": [Interval(numbers.Integral, 1, None, closed="left")],
+        "random_state": ["random_state"],
+        "n_jobs": [None, numbers.Integral],
+        "verbose": ["verbose"],
+    }
+
     def __init__(
         self,
         estimator: BaseEstimator | None = None,
@@ -156,6 +168,9 @@ class MultiClassBalancingEnsemble(ClassifierMixin, BaseEstimator):
         self.n_jobs = n_jobs
         self.verbose = verbose
 
+    # The base learner's own parameters are validated by its fit, as in scikit-learn's
+    # meta-estimators (BaggingClassifier), hence no skipping of nested validation.
+    @_fit_context(prefer_skip_nested_validation=False)
     def fit(self, X: Any, y: Any) -> MultiClassBalancingEnsemble:
         """Train ``n_estimators`` members on balanced bags (Algorithm 1).
 
@@ -168,8 +183,6 @@ class MultiClassBalancingEnsemble(ClassifierMixin, BaseEstimator):
         """
         X, y = validate_data(self, X, y)
         check_classification_targets(y)
-        if not isinstance(self.n_estimators, numbers.Integral) or self.n_estimators < 1:
-            raise ValueError(f"n_estimators must be an integer >= 1, got {self.n_estimators!r}")
         self.classes_, y_index = np.unique(y, return_inverse=True)
         self.n_classes_ = len(self.classes_)
         if self.n_classes_ < 2:
@@ -225,7 +238,7 @@ class MultiClassBalancingEnsemble(ClassifierMixin, BaseEstimator):
 
     def linear_scorer(self, n_members: int | None = None) -> LinearEnsembleScorer | None:
         """The first ``n_members`` members as one
-        :class:`~laneintent.models.svm.LinearEnsembleScorer`.
+        :class:`~laneintent.models.linear_scorer.LinearEnsembleScorer`.
 
         ``None`` unless every one of them is a linear calibrated SVM
         (:class:`~laneintent.models.svm.CalibratedSVM`); its probabilities equal the members' own.

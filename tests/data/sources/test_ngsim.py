@@ -1,4 +1,5 @@
-"""Portal download against a loopback SODA imitation, and local NGSIM files."""
+"""Portal download end to end against a loopback SODA imitation, and the helpers the NGSIM
+source tests share (NGSIM rows, the fake portal, site texts and zips)."""
 
 from __future__ import annotations
 
@@ -20,9 +21,8 @@ import pytest
 
 from laneintent.config import PortalConfig
 from laneintent.data.sources import Recording
-from laneintent.data.sources.ngsim import PortalClient, download_portal, read_local
+from laneintent.data.sources.ngsim import PortalClient, download_portal
 from laneintent.data.sources.ngsim_format import NGSIM_COLUMNS, PORTAL_COLUMNS, write_ngsim_text
-from laneintent.errors import DataError, LaneintentError
 
 FEET = 0.3048
 US101_STARTS = (1118846979700, 1118846979700 + 810_000, 1118846979700 + 1_620_000)
@@ -288,84 +288,6 @@ def test_portal_download_pages_retries_dedupes_and_splits(tmp_path: Path, portal
         assert [r.table for r in resumed] == [r.table for r in recordings]
 
 
-def test_page_arriving_short_is_fetched_again(tmp_path: Path, portal_data) -> None:
-    periods, served = portal_data
-    with FakePortal({"us-101": served}) as portal:
-        portal.faults = {7: ["short", "short"]}
-        recordings = list(download_portal("us101", config_for(portal.url, tmp_path)))
-        assert portal.requests["page-7"] == 3
-        for rec, expected in zip(recordings, periods, strict=True):
-            check_recording(rec, expected)
-        portal.faults = {0: ["short"] * 10}
-        (tmp_path / "us101" / "page-0.csv").unlink()
-        with pytest.raises(LaneintentError, match=r"the page at offset 0 keeps arriving short "
-                                                  r"\(3 of 7 rows\)"):
-            list(download_portal("us101", config_for(portal.url, tmp_path)))
-
-
-def test_cache_of_another_page_size_is_not_reused(tmp_path: Path, portal_data) -> None:
-    _, served = portal_data
-    with FakePortal({"us-101": served}) as portal:
-        list(download_portal("us101", config_for(portal.url, tmp_path)))
-        portal.requests.clear()
-        recordings = list(download_portal("us101", config_for(portal.url, tmp_path,
-                                                              page_size=20)))
-        assert portal.requests == {"count": 1, "page-0": 1, "page-20": 1}
-        assert sorted(p.name for p in (tmp_path / "us101").iterdir()) == [
-            "page-0.csv", "page-20.csv", "query.json"]
-        assert len(recordings) == 3
-
-
-def test_persistent_503_gives_up_after_max_retries(tmp_path: Path, portal_data) -> None:
-    _, served = portal_data
-    with FakePortal({"us-101": served}) as portal:
-        portal.faults = {7: ["503"] * 10}
-        sleeps: list[float] = []
-        config = config_for(portal.url, tmp_path, max_retries=3, backoff_s=0.5)
-        with pytest.raises(LaneintentError) as info:
-            list(download_portal("us101", config, PortalClient(config, sleep=sleeps.append)))
-        assert str(info.value) == (f"giving up on {portal.url}/resource/8ect-6jqj.csv after 4 "
-                                   "attempts: HTTP 503")
-        assert sleeps == [0.5, 1.0, 2.0]  # exponential backoff
-        assert portal.requests["page-7"] == 4
-        assert not (tmp_path / "us101" / "page-7.csv").exists()
-        assert not list((tmp_path / "us101").glob(".page-*"))  # no partial page left
-
-
-def test_http_client_error_is_not_retried(tmp_path: Path, portal_data) -> None:
-    _, served = portal_data
-    with FakePortal({"i-80": served}) as portal:
-        sleeps: list[float] = []
-        config = config_for(portal.url, tmp_path)
-        with pytest.raises(LaneintentError, match=r"portal answered HTTP 400 for .*bad query"):
-            list(download_portal("us101", config, PortalClient(config, sleep=sleeps.append)))
-        assert sleeps == []
-
-
-def test_unreachable_portal_is_one_line_error_without_retries(tmp_path: Path) -> None:
-    with socket.socket() as probe:  # a port that was free a moment ago: nothing listens
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
-    url = f"http://127.0.0.1:{port}"
-    sleeps: list[float] = []
-    config = config_for(url, tmp_path, backoff_s=30.0)
-    with pytest.raises(LaneintentError) as info:
-        list(download_portal("us101", config, PortalClient(config, sleep=sleeps.append)))
-    message = str(info.value)
-    assert message.startswith(f"cannot reach {url}/resource/8ect-6jqj.csv: ")
-    assert "\n" not in message and len(message) < 300
-    assert sleeps == []
-
-
-def test_period_split_needs_recognisable_periods(tmp_path: Path) -> None:
-    # Two periods only, neither at a known US-101 start: cannot be placed.
-    rows = pd.concat([ngsim_rows(1_200_000_000_000, 0), ngsim_rows(1_200_000_900_000, 1)])
-    lines = [portal_line(r) for _, r in rows.iterrows()]
-    with (FakePortal({"us-101": lines}) as portal,
-          pytest.raises(DataError, match=r"column 'Global_Time': us101: rows fall into 2 periods")):
-        list(download_portal("us101", config_for(portal.url, tmp_path)))
-
-
 # ---------------------------------------------------------------------------------------------
 # local files
 
@@ -383,118 +305,9 @@ def write_i80_texts(directory: Path) -> dict[str, pd.DataFrame]:
     return out
 
 
-def test_local_directory_of_text_files(tmp_path: Path) -> None:
-    expected = write_i80_texts(tmp_path / "data" / "i80")
-    (tmp_path / "data" / "notes.md").write_text("not data")
-    recordings = list(read_local(tmp_path / "data", "i80"))
-    assert [r.recording for r in recordings] == list(I80)
-    for rec in recordings:
-        check_recording(rec, expected[rec.recording])
-        assert rec.repairs == {"duplicate_rows_dropped": 0}
-    single = list(read_local(tmp_path / "data" / "i80" / "trajectories-0500-0515.txt", "i80"))
-    assert [r.recording for r in single] == ["0500-0515"]
-
-
 def zip_bytes(members: dict[str, bytes]) -> bytes:
     buffer = BytesIO()
     with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
         for name, data in members.items():
             archive.writestr(name, data)
     return buffer.getvalue()
-
-
-def test_local_site_zip_with_nested_zip(tmp_path: Path) -> None:
-    texts = tmp_path / "texts"
-    expected = write_i80_texts(texts)
-    inner = zip_bytes({"trajectories-0515-0530.txt":
-                       (texts / "trajectories-0515-0530.txt").read_bytes()})
-    members = {
-        f"I-80-Emeryville-CA/vehicle-trajectory-data/{r}/trajectories-{r}.txt":
-            (texts / f"trajectories-{r}.txt").read_bytes() for r in ("0400-0415", "0500-0515")}
-    members["I-80-Emeryville-CA/vehicle-trajectory-data/0515pm-0530pm.zip"] = inner
-    members["I-80-Emeryville-CA/README.txt"] = b"readme"
-    site_zip = tmp_path / "downloads" / "I-80-Emeryville-CA.zip"
-    site_zip.parent.mkdir()
-    site_zip.write_bytes(zip_bytes(members))
-    recordings = list(read_local(site_zip.parent, "i80"))
-    assert [r.recording for r in recordings] == list(I80)
-    for rec in recordings:
-        check_recording(rec, expected[rec.recording])
-    # Nothing for the other site in there.
-    with pytest.raises(DataError, match=r"nothing for us101 here: expected "
-                                        r"trajectories-0750am-0805am.txt"):
-        list(read_local(site_zip.parent, "us101"))
-
-
-def test_bad_value_inside_a_zip_names_the_member_and_line(tmp_path: Path) -> None:
-    texts = tmp_path / "texts"
-    write_i80_texts(texts)
-    lines = (texts / "trajectories-0400-0415.txt").read_text().splitlines()
-    lines[4] = lines[4].replace(" 6.5 ", " wide ", 1)
-    member = "I-80/trajectories-0400-0415.txt"
-    site_zip = tmp_path / "I-80-Emeryville-CA.zip"
-    site_zip.write_bytes(zip_bytes({member: ("\n".join(lines) + "\n").encode()}))
-    with pytest.raises(DataError) as info:
-        list(read_local(site_zip, "i80"))
-    assert str(info.value) == (f"{site_zip}:{member}, row 5, column 'v_Width': not a number: "
-                               "'wide'")
-
-
-def test_local_portal_csv_export_of_several_locations(tmp_path: Path, portal_data) -> None:
-    periods, served = portal_data
-    i80_rows = ngsim_rows(1113433200000, 7, n_lanes=7)
-    other = [portal_line(r) + ",i-80" for _, r in i80_rows.iterrows()]
-    header = ",".join([*PORTAL_COLUMNS, "location"])
-    lines = [line + ",us-101" for line in served] + other
-    export = tmp_path / "Next_Generation_Simulation__NGSIM__Vehicle_Trajectories.csv"
-    export.write_text(header + "\n" + "\n".join(lines) + "\n")
-    (tmp_path / "lane_geometry.csv").write_text("lane,left,right\n1,0.5,3.9\n")  # skipped
-    recordings = list(read_local(tmp_path, "us101"))
-    assert [r.recording for r in recordings] == ["0750am-0805am", "0805am-0820am",
-                                                 "0820am-0835am"]
-    for rec, expected in zip(recordings, periods, strict=True):
-        check_recording(rec, expected)
-    assert [r.repairs["duplicate_rows_dropped"] for r in recordings] == [2, 2, 3]
-    # The i-80 rows: one period, at a known I-80 start.
-    i80 = list(read_local(export, "i80"))
-    assert [r.recording for r in i80] == ["0400-0415"]
-
-
-def test_text_files_win_over_portal_rows(tmp_path: Path, portal_data) -> None:
-    periods, served = portal_data
-    header = ",".join([*PORTAL_COLUMNS, "location"])
-    (tmp_path / "export.csv").write_text(
-        header + "\n" + "\n".join(line + ",us-101" for line in served) + "\n")
-    own = ngsim_rows(US101_STARTS[1], 99, n_vehicles=1)
-    write_ngsim_text(own, tmp_path / "trajectories-0805am-0820am.txt")
-    recordings = {r.recording: r for r in read_local(tmp_path, "us101")}
-    assert list(recordings) == ["0750am-0805am", "0805am-0820am", "0820am-0835am"]
-    check_recording(recordings["0750am-0805am"], periods[0])
-    check_recording(recordings["0805am-0820am"], own)  # the text file, not the portal rows
-    check_recording(recordings["0820am-0835am"], periods[2])
-
-
-def test_leftover_partial_page_is_removed(tmp_path: Path, portal_data) -> None:
-    _, served = portal_data
-    with FakePortal({"us-101": served}) as portal:
-        config = config_for(portal.url, tmp_path)
-        list(download_portal("us101", config))
-        leftover = tmp_path / "us101" / ".page-7.csv.abc.tmp"
-        leftover.write_text("half a page")
-        (tmp_path / "us101" / "page-7.csv").unlink()
-        portal.requests.clear()
-        assert len(list(download_portal("us101", config))) == 3
-        assert portal.requests == {"count": 1, "page-7": 1}
-        assert not leftover.exists()
-
-
-def test_local_path_errors(tmp_path: Path) -> None:
-    with pytest.raises(DataError, match=r"download\.path does not exist"):
-        list(read_local(tmp_path / "missing", "us101"))
-    (tmp_path / "readme.txt").write_text("hello")
-    with pytest.raises(DataError, match=rf"^{tmp_path}: nothing for us101 here"):
-        list(read_local(tmp_path, "us101"))
-    (tmp_path / "broken.zip").write_bytes(b"PK not really")
-    with pytest.raises(DataError, match=r"broken\.zip: not a readable zip file"):
-        list(read_local(tmp_path, "us101"))
-

@@ -1,4 +1,5 @@
-"""The NGSIM parser/normaliser on small hand-written files with hand-computed SI values."""
+"""The NGSIM normaliser on small hand-written files with hand-computed SI values; the rows
+and helpers here are shared by the other NGSIM tests."""
 
 from __future__ import annotations
 
@@ -13,7 +14,6 @@ from laneintent.data.schema import TRAJECTORY_SCHEMA
 from laneintent.data.sources.ngsim_format import (
     NGSIM_COLUMNS,
     normalise,
-    parse_numeric,
     read_ngsim_text,
     read_portal_csv,
     write_ngsim_text,
@@ -110,13 +110,6 @@ def test_text_file_is_parsed_to_si_units(tmp_path: Path) -> None:
     assert repairs == {"duplicate_rows_dropped": 0}
 
 
-def test_reader_keeps_line_numbers(tmp_path: Path) -> None:
-    raw = read_ngsim_text(write_text(tmp_path / "t.txt", ROWS))
-    assert list(raw.columns) == [*NGSIM_COLUMNS, "line"]
-    assert raw["line"].tolist() == [1, 2, 3, 4, 5]
-    assert raw["Vehicle_ID"].tolist() == [2, 2, 2, 1, 1]
-
-
 def test_portal_csv_with_thousands_separators_in_any_row_order(tmp_path: Path) -> None:
     # Portal rows come in :id order, not time order: frames may go backwards in the file.
     lines = [csv_line(ROWS[i]) for i in (2, 0, 4, 1, 3)]
@@ -128,12 +121,6 @@ def test_portal_csv_with_thousands_separators_in_any_row_order(tmp_path: Path) -
     table, repairs = run(path, read_portal_csv, check_file_order=False)
     check_expected_values(table)
     assert repairs == {"duplicate_rows_dropped": 0}
-
-
-def test_portal_header_case_does_not_matter(tmp_path: Path) -> None:
-    header = ",".join([*NGSIM_COLUMNS, "Location"])
-    path = write_csv(tmp_path / "rows.csv", [csv_line(r) for r in ROWS], header)
-    check_expected_values(run(path, read_portal_csv)[0])
 
 
 def test_exact_duplicates_are_dropped_and_counted(tmp_path: Path) -> None:
@@ -170,32 +157,6 @@ def test_trailing_blank_lines_are_ignored(tmp_path: Path) -> None:
     path = write_text(tmp_path / "t.txt", ROWS)
     path.write_text(path.read_text() + "\n\n   \n")
     check_expected_values(run(path)[0])
-
-
-def test_write_then_read_round_trip(tmp_path: Path) -> None:
-    raw = read_ngsim_text(write_text(tmp_path / "t.txt", ROWS))
-    out = tmp_path / "written.txt"
-    write_ngsim_text(raw.drop(columns=["line"]), out)
-    first = out.read_text().splitlines()[0].split()
-    assert first == ["2", "13", "3", "1118846981000", "16.467", "35.381", "6451137.641",
-                     "1873344.962", "14.5", "4.9", "2", "40", "0", "2", "0", "0", "0", "0"]
-    check_expected_values(run(out)[0])
-    assert {p.name for p in tmp_path.iterdir()} == {"t.txt", "written.txt"}  # no temp file
-
-
-def test_write_rejects_non_integer_ids(tmp_path: Path) -> None:
-    raw = read_ngsim_text(write_text(tmp_path / "t.txt", ROWS))
-    raw["Frame_ID"] = raw["Frame_ID"] + 0.5
-    with pytest.raises(ValueError, match="Frame_ID must hold integers"):
-        write_ngsim_text(raw, tmp_path / "bad.txt")
-    assert not (tmp_path / "bad.txt").exists()
-
-
-def test_parse_numeric_reports_the_bad_cell() -> None:
-    raw = pd.DataFrame({"Local_X": ["1,234.5", "7", "12,34"], "line": [2, 3, 4]})
-    with pytest.raises(DataError, match=r"^f.csv, row 4, column 'Local_X': not a number: '12,34'"):
-        parse_numeric(raw, "Local_X", path="f.csv")
-    assert parse_numeric(raw.iloc[:2], "Local_X", path="f.csv").tolist() == [1234.5, 7.0]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -298,72 +259,7 @@ def test_bad_text_input_is_one_located_error(tmp_path: Path, case: str) -> None:
     assert "\n" not in text
 
 
-def test_truncated_file_without_final_newline(tmp_path: Path) -> None:
-    path = tmp_path / "t.txt"
-    path.write_text("\n".join(ROWS) + "\n" + ROWS[0][:40])
-    with pytest.raises(DataError, match=r"row 6, column 'Global_Y': 7 fields, expected 18"):
-        run(path)
-
-
-def test_empty_text_file(tmp_path: Path) -> None:
-    path = tmp_path / "t.txt"
-    path.write_text("")
-    with pytest.raises(DataError, match=rf"^{path}, row 1: empty file"):
-        run(path)
-    path.write_text("\n  \n\n")
-    with pytest.raises(DataError, match=rf"^{path}, row 1: empty file"):
-        run(path)
-
-
 PORTAL_LINES = [csv_line(r) for r in ROWS]
-
-BAD_CSV_CASES = {
-    "missing column": (
-        PORTAL_HEADER.replace("v_acc,", ""),
-        [",".join(f for i, f in enumerate(line.split(",")) if i != 12) for line in
-         [",".join([*r.split(), "us-101"]) for r in ROWS]],
-        "row 1, column 'v_acc': missing column(s) ['v_acc']"),
-    "extra column": (
-        PORTAL_HEADER + ",speed_kmh", [line + ",5" for line in PORTAL_LINES],
-        "row 1, column 'speed_kmh': unexpected column"),
-    "repeated column": (
-        PORTAL_HEADER + ",Lane_ID", [line + ",2" for line in PORTAL_LINES],
-        "row 1, column 'Lane_ID': column appears twice in the header"),
-    "extra field in a row": (
-        PORTAL_HEADER, [*PORTAL_LINES[:2], PORTAL_LINES[2] + ",1", *PORTAL_LINES[3:]],
-        "row 4, column 'field 20': 20 fields, header has 19: extra column"),
-    "empty cell": (
-        PORTAL_HEADER,
-        [*PORTAL_LINES[:3], PORTAL_LINES[3].replace(",6.0,", ",,", 1), PORTAL_LINES[4]],
-        "row 5, column 'v_Length': empty value"),
-    "non-numeric value": (
-        PORTAL_HEADER, [PORTAL_LINES[0].replace(",40.00,", ",fast,"), *PORTAL_LINES[1:]],
-        "row 2, column 'v_Vel': not a number: 'fast'"),
-    "truncated last line": (
-        PORTAL_HEADER, [*PORTAL_LINES[:4], ",".join(ROWS[4].split()[:5])],
-        "row 6, column 'Local_Y': 5 fields, expected 19 (as in the header)"),
-}
-
-
-@pytest.mark.parametrize("case", sorted(BAD_CSV_CASES))
-def test_bad_portal_csv_is_one_located_error(tmp_path: Path, case: str) -> None:
-    header, lines, message = BAD_CSV_CASES[case]
-    path = write_csv(tmp_path / "portal.csv", lines, header)
-    with pytest.raises(DataError) as info:
-        run(path, read_portal_csv, check_file_order=False)
-    text = str(info.value)
-    assert text.startswith(f"{path}, row ")
-    assert message in text
-
-
-def test_empty_portal_csv(tmp_path: Path) -> None:
-    path = tmp_path / "p.csv"
-    path.write_text("")
-    with pytest.raises(DataError, match="row 1: empty file"):
-        run(path, read_portal_csv)
-    path.write_text(PORTAL_HEADER + "\n")
-    with pytest.raises(DataError, match="row 2: empty file: no data rows"):
-        run(path, read_portal_csv)
 
 
 def test_normalise_rejects_missing_and_unknown_columns(tmp_path: Path) -> None:

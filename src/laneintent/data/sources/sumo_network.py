@@ -162,90 +162,126 @@ def build_network(site: str, geometry: SiteGeometry, layout: RoadLayout, workdir
     :func:`lane_centres` reads them back for checking).
     """
     workdir.mkdir(parents=True, exist_ok=True)
-    n_main = mainline_lanes(site)
-    lane1 = geometry.lane(1)
-    width = lane1.width
-    top = -lane1.left  # SUMO y of the left road edge of lane 1
-    length = geometry.length
-    nodes = ET.Element("nodes")
-    edges = ET.Element("edges")
-    cons = ET.Element("connections")
-    ramp_lane = geometry.lane(n_main + 2 if site == "us101" else n_main + 1)
-    ramp_y = -(ramp_lane.left + ramp_lane.right) / 2  # SUMO y of the ramp strip's centre
-    outside_y = ramp_y - 40.0
-    _node(nodes, "src", -layout.upstream_m, top)
+    road = _Road.of(site, geometry)
+    _node(road.nodes, "src", -layout.upstream_m, road.top)
     if site == "us101":
-        aux = geometry.lane(n_main + 1)
-        aux_y = -(aux.left + aux.right) / 2
-        aux_start, aux_end = US101_AUX_SPAN
-        ramp_from = -layout.join_m - RAMP_APPROACH_M
-        off_to = length + layout.diverge_m + RAMP_APPROACH_M
-        _node(nodes, "ramp_src", ramp_from, outside_y)
-        # The ramps' centre lines cross the border between the ramp strip and the auxiliary
-        # lane's strip exactly where the geometry switches lanes (aux span ends), mid-taper.
-        merge_x = aux_start + RAMP_TAPER_M / 2
-        diverge_x = aux_end - RAMP_TAPER_M / 2
-        _node(nodes, "aux_start", merge_x, top)
-        _node(nodes, "aux_end", diverge_x, top)
-        _node(nodes, "bottleneck", length + layout.bottleneck_m, top)
-        _node(nodes, "sink", length + layout.downstream_m, top)
-        _node(nodes, "off_sink", off_to, outside_y)
-        _edge(edges, "up", "src", "aux_start", n_main, width)
-        # On-ramp: angled approach, then in its own strip (lane 7) beside a gap where the
-        # auxiliary lane is not yet, then a taper into the auxiliary lane's strip.
-        _edge(edges, "ramp", "ramp_src", "aux_start", 1, width, centre_line=[
-            (ramp_from, outside_y), (-layout.join_m, ramp_y),
-            *_taper(aux_start - RAMP_TAPER_M / 2, merge_x, ramp_y, aux_y)])
-        _edge(edges, "aux", "aux_start", "aux_end", n_main + 1, width)
-        _edge(edges, "down", "aux_end", "bottleneck", n_main, width)
-        _edge(edges, EXIT_EDGE, "bottleneck", "sink", n_main, width)
-        _edge(edges, "off", "aux_end", "off_sink", 1, width, centre_line=[
-            *_taper(diverge_x, aux_end + RAMP_TAPER_M / 2, aux_y, ramp_y),
-            (length + layout.diverge_m, ramp_y), (off_to, outside_y)])
-        _connect(cons, "up", "aux", [(k, k + 1) for k in range(n_main)])
-        _connect(cons, "ramp", "aux", [(0, 0)])
-        _connect(cons, "aux", "down", [(k + 1, k) for k in range(n_main)])
-        _connect(cons, "aux", "off", [(0, 0)])
-        _connect(cons, "down", EXIT_EDGE, [(k, k) for k in range(n_main)])
-        routes = Routes({
-            ("main", "main"): ("up", "aux", "down", EXIT_EDGE),
-            ("main", "off"): ("up", "aux", "off"),
-            ("ramp", "main"): ("ramp", "aux", "down", EXIT_EDGE),
-            ("ramp", "off"): ("ramp", "aux", "off"),
-        })
+        routes = _us101_road(road, geometry, layout)
     elif site == "i80":
-        merge_start, merge_end = I80_MERGE_SPAN
-        ramp_from = -layout.join_m - RAMP_APPROACH_M
-        _node(nodes, "ramp_src", ramp_from, outside_y)
-        _node(nodes, "join", -layout.join_m, top)
-        _node(nodes, "merge_start", merge_start, top)
-        _node(nodes, "merge_end", merge_end, top)
-        _node(nodes, "bottleneck", length + layout.bottleneck_m, top)
-        _node(nodes, "sink", length + layout.downstream_m, top)
-        _edge(edges, "up", "src", "join", n_main, width)
-        _edge(edges, "ramp", "ramp_src", "join", 1, width, centre_line=[
-            (ramp_from, outside_y), (-layout.join_m - 20.0, ramp_y), (-layout.join_m, ramp_y)])
-        # Ramp strip (SUMO lane 0) beside lane 6, separated by a solid line until the merge
-        # span, then free to merge; it ends with the span (no successor).
-        _edge(edges, "onramp", "join", "merge_start", n_main + 1, width,
-              {0: (True, False), 1: (False, True)})
-        _edge(edges, "merge", "merge_start", "merge_end", n_main + 1, width)
-        _edge(edges, "down", "merge_end", "bottleneck", n_main, width)
-        _edge(edges, EXIT_EDGE, "bottleneck", "sink", n_main, width)
-        _connect(cons, "up", "onramp", [(k, k + 1) for k in range(n_main)])
-        _connect(cons, "ramp", "onramp", [(0, 0)])
-        _connect(cons, "onramp", "merge", [(k, k) for k in range(n_main + 1)])
-        _connect(cons, "merge", "down", [(k + 1, k) for k in range(n_main)])
-        _connect(cons, "down", EXIT_EDGE, [(k, k) for k in range(n_main)])
-        routes = Routes({
-            ("main", "main"): ("up", "onramp", "merge", "down", EXIT_EDGE),
-            ("ramp", "main"): ("ramp", "onramp", "merge", "down", EXIT_EDGE),
-        })
+        routes = _i80_road(road, layout)
     else:
         raise ValueError(f"unknown site {site!r}")
-    for root, name in ((nodes, "nod"), (edges, "edg"), (cons, "con")):
+    for root, name in ((road.nodes, "nod"), (road.edges, "edg"), (road.cons, "con")):
         _write(root, workdir / f"{site}.{name}.xml")
     net = workdir / f"{site}.net.xml"
+    _netconvert(netconvert, site, workdir, net)
+    return net, routes
+
+
+@dataclass(frozen=True)
+class _Road:
+    """The plain XML of a site's road while it is built, and its cross-section (SUMO y)."""
+
+    nodes: ET.Element
+    edges: ET.Element
+    cons: ET.Element
+    n_main: int
+    width: float
+    top: float  # the left road edge of lane 1
+    length: float
+    ramp_y: float  # the ramp strip's centre
+    outside_y: float  # where the ramps start and end, beside the road
+
+    @classmethod
+    def of(cls, site: str, geometry: SiteGeometry) -> _Road:
+        n_main = mainline_lanes(site)
+        lane1 = geometry.lane(1)
+        ramp_lane = geometry.lane(n_main + 2 if site == "us101" else n_main + 1)
+        ramp_y = -(ramp_lane.left + ramp_lane.right) / 2
+        return cls(nodes=ET.Element("nodes"), edges=ET.Element("edges"),
+                   cons=ET.Element("connections"), n_main=n_main, width=lane1.width,
+                   top=-lane1.left, length=geometry.length, ramp_y=ramp_y,
+                   outside_y=ramp_y - 40.0)
+
+
+def _us101_road(road: _Road, geometry: SiteGeometry, layout: RoadLayout) -> Routes:
+    """US-101: on-ramp into the auxiliary lane, off-ramp out of it (module docstring)."""
+    nodes, edges, cons, n_main, width = road.nodes, road.edges, road.cons, road.n_main, road.width
+    top, length, ramp_y, outside_y = road.top, road.length, road.ramp_y, road.outside_y
+    aux = geometry.lane(n_main + 1)
+    aux_y = -(aux.left + aux.right) / 2
+    aux_start, aux_end = US101_AUX_SPAN
+    ramp_from = -layout.join_m - RAMP_APPROACH_M
+    off_to = length + layout.diverge_m + RAMP_APPROACH_M
+    _node(nodes, "ramp_src", ramp_from, outside_y)
+    # The ramps' centre lines cross the border between the ramp strip and the auxiliary
+    # lane's strip exactly where the geometry switches lanes (aux span ends), mid-taper.
+    merge_x = aux_start + RAMP_TAPER_M / 2
+    diverge_x = aux_end - RAMP_TAPER_M / 2
+    _node(nodes, "aux_start", merge_x, top)
+    _node(nodes, "aux_end", diverge_x, top)
+    _node(nodes, "bottleneck", length + layout.bottleneck_m, top)
+    _node(nodes, "sink", length + layout.downstream_m, top)
+    _node(nodes, "off_sink", off_to, outside_y)
+    _edge(edges, "up", "src", "aux_start", n_main, width)
+    # On-ramp: angled approach, then in its own strip (lane 7) beside a gap where the
+    # auxiliary lane is not yet, then a taper into the auxiliary lane's strip.
+    _edge(edges, "ramp", "ramp_src", "aux_start", 1, width, centre_line=[
+        (ramp_from, outside_y), (-layout.join_m, ramp_y),
+        *_taper(aux_start - RAMP_TAPER_M / 2, merge_x, ramp_y, aux_y)])
+    _edge(edges, "aux", "aux_start", "aux_end", n_main + 1, width)
+    _edge(edges, "down", "aux_end", "bottleneck", n_main, width)
+    _edge(edges, EXIT_EDGE, "bottleneck", "sink", n_main, width)
+    _edge(edges, "off", "aux_end", "off_sink", 1, width, centre_line=[
+        *_taper(diverge_x, aux_end + RAMP_TAPER_M / 2, aux_y, ramp_y),
+        (length + layout.diverge_m, ramp_y), (off_to, outside_y)])
+    _connect(cons, "up", "aux", [(k, k + 1) for k in range(n_main)])
+    _connect(cons, "ramp", "aux", [(0, 0)])
+    _connect(cons, "aux", "down", [(k + 1, k) for k in range(n_main)])
+    _connect(cons, "aux", "off", [(0, 0)])
+    _connect(cons, "down", EXIT_EDGE, [(k, k) for k in range(n_main)])
+    return Routes({
+        ("main", "main"): ("up", "aux", "down", EXIT_EDGE),
+        ("main", "off"): ("up", "aux", "off"),
+        ("ramp", "main"): ("ramp", "aux", "down", EXIT_EDGE),
+        ("ramp", "off"): ("ramp", "aux", "off"),
+    })
+
+
+def _i80_road(road: _Road, layout: RoadLayout) -> Routes:
+    """I-80: an on-ramp strip that must merge over the merge span (module docstring)."""
+    nodes, edges, cons, n_main, width = road.nodes, road.edges, road.cons, road.n_main, road.width
+    top, length, ramp_y, outside_y = road.top, road.length, road.ramp_y, road.outside_y
+    merge_start, merge_end = I80_MERGE_SPAN
+    ramp_from = -layout.join_m - RAMP_APPROACH_M
+    _node(nodes, "ramp_src", ramp_from, outside_y)
+    _node(nodes, "join", -layout.join_m, top)
+    _node(nodes, "merge_start", merge_start, top)
+    _node(nodes, "merge_end", merge_end, top)
+    _node(nodes, "bottleneck", length + layout.bottleneck_m, top)
+    _node(nodes, "sink", length + layout.downstream_m, top)
+    _edge(edges, "up", "src", "join", n_main, width)
+    _edge(edges, "ramp", "ramp_src", "join", 1, width, centre_line=[
+        (ramp_from, outside_y), (-layout.join_m - 20.0, ramp_y), (-layout.join_m, ramp_y)])
+    # Ramp strip (SUMO lane 0) beside lane 6, separated by a solid line until the merge
+    # span, then free to merge; it ends with the span (no successor).
+    _edge(edges, "onramp", "join", "merge_start", n_main + 1, width,
+          {0: (True, False), 1: (False, True)})
+    _edge(edges, "merge", "merge_start", "merge_end", n_main + 1, width)
+    _edge(edges, "down", "merge_end", "bottleneck", n_main, width)
+    _edge(edges, EXIT_EDGE, "bottleneck", "sink", n_main, width)
+    _connect(cons, "up", "onramp", [(k, k + 1) for k in range(n_main)])
+    _connect(cons, "ramp", "onramp", [(0, 0)])
+    _connect(cons, "onramp", "merge", [(k, k) for k in range(n_main + 1)])
+    _connect(cons, "merge", "down", [(k + 1, k) for k in range(n_main)])
+    _connect(cons, "down", EXIT_EDGE, [(k, k) for k in range(n_main)])
+    return Routes({
+        ("main", "main"): ("up", "onramp", "merge", "down", EXIT_EDGE),
+        ("ramp", "main"): ("ramp", "onramp", "merge", "down", EXIT_EDGE),
+    })
+
+
+def _netconvert(netconvert: str, site: str, workdir: Path, net: Path) -> None:
+    """Build ``net`` from the site's plain XML in ``workdir``."""
     cmd = [netconvert, "--node-files", str(workdir / f"{site}.nod.xml"),
            "--edge-files", str(workdir / f"{site}.edg.xml"),
            "--connection-files", str(workdir / f"{site}.con.xml"),
@@ -256,7 +292,6 @@ def build_network(site: str, geometry: SiteGeometry, layout: RoadLayout, workdir
         message = (result.stderr or result.stdout).strip().splitlines()
         raise LaneintentError(f"netconvert failed for {site}: "
                               f"{message[-1] if message else 'no output'}")
-    return net, routes
 
 
 def lane_centres(net: Path) -> dict[str, list[tuple[float, float, float, float]]]:

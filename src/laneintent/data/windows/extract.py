@@ -3,13 +3,16 @@
 :func:`extract_windows` labels one recording (:mod:`laneintent.data.windows.labels`) and assigns the
 vehicle-disjoint split; the :class:`RecordingWindows` it returns builds any slice of the
 windows as a window table (:func:`laneintent.data.schema.window_schema`), chunk by chunk.
-:func:`preprocess_site` streams every recording of a site through it into one window file.
+:func:`preprocess_site` streams every recording of a site through it into one window file;
+:func:`summarise_site` totals its per-recording reports, and :func:`keep_freed_memory` tunes
+the C allocator for it.
 """
 
 from __future__ import annotations
 
 import collections
 import concurrent.futures
+import ctypes
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Protocol, TypeVar
@@ -19,11 +22,10 @@ import pyarrow as pa
 
 from laneintent.config import PreprocessConfig
 from laneintent.data.labels import CLASS_NAMES, LK
-from laneintent.data.schema import window_schema
+from laneintent.data.schema import N_STATIC_FEATURES, window_schema
 from laneintent.data.sites import SiteGeometry
 from laneintent.data.split import rng_for, split_vehicles
 from laneintent.data.windows.features import (
-    N_STATIC,
     FeatureBuffers,
     _feature_arrays,
     build_rows,
@@ -88,7 +90,7 @@ class RecordingWindows:
             pa.array(index.lon[rows].astype(np.float32)),
         ]
         arrays += [pa.array(built.sv_ids[:, s]) for s in range(N_SLOTS)]
-        arrays += [pa.array(built.static[:, s]) for s in range(N_STATIC)]
+        arrays += [pa.array(built.static[:, s]) for s in range(N_STATIC_FEATURES)]
         arrays += _feature_arrays(built.features, self.config.feature_layout)
         return pa.Table.from_arrays(arrays, schema=self.schema)
 
@@ -207,3 +209,55 @@ def preprocess_site(recordings: Sequence[str | Path], geometry: SiteGeometry,
 
 
 __all__ = ["Progress", "RecordingWindows", "extract_windows", "preprocess_site"]
+
+
+def summarise_site(reports: dict[str, dict[str, object]]) -> dict[str, object]:
+    """Site totals of the :func:`preprocess_site` reports (recording -> report), with window
+    shares: what ``metrics/preprocess.json`` holds per site.
+
+    Window counts, events, dropped LC windows, LK candidates, test windows and vehicles are
+    summed over the recordings (``events_skipped`` per reason); ``shares`` are the window
+    counts over their total, 4 decimals (0 without windows); ``recordings`` is ``reports``.
+    """
+    windows = {name: sum(int(r["windows"][name]) for r in reports.values())  # type: ignore[index]
+               for name in CLASS_NAMES}
+    total = sum(windows.values())
+
+    def add(key: str) -> int | dict[str, int]:
+        first = next(iter(reports.values()))[key]
+        if isinstance(first, dict):
+            return {k: sum(int(r[key][k]) for r in reports.values())  # type: ignore[index]
+                    for k in first}
+        return sum(int(r[key]) for r in reports.values())  # type: ignore[call-overload]
+
+    return {
+        "windows": windows,
+        "windows_total": total,
+        "shares": {k: round(v / total, 4) if total else 0.0 for k, v in windows.items()},
+        "events_found": {"left": add("events_left"), "right": add("events_right")},
+        "events_used": add("events_used"),
+        "events_skipped": add("events_skipped"),
+        "lc_windows_dropped": add("lc_windows_dropped"),
+        "lk_candidates": add("lk_candidates"),
+        "test_windows": add("test_windows"),
+        "vehicles": {"train": add("vehicles_train"), "test": add("vehicles_test")},
+        "recordings": reports,
+    }
+
+
+def keep_freed_memory() -> None:
+    """Ask glibc to keep freed memory for reuse instead of returning it to the system.
+
+    The window builder allocates and frees large arrays per chunk and per recording; returned
+    memory must be faulted in again on the next allocation, which on virtual machines costs as
+    much as the computation itself. Peak memory is unchanged (the high-water mark is reused).
+    A no-op where the C library is not glibc.
+    """
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+    except OSError:
+        return
+    m_trim_threshold, m_mmap_threshold, m_arena_max = -1, -3, -8
+    libc.mallopt(m_arena_max, 1)  # thread arenas cannot hold large blocks: share the main one
+    libc.mallopt(m_mmap_threshold, 1 << 30)
+    libc.mallopt(m_trim_threshold, 1 << 62)

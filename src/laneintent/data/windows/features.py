@@ -45,12 +45,15 @@ import numpy as np
 import pyarrow as pa
 
 from laneintent.config import PreprocessConfig
-from laneintent.data.schema import FEATURE_NAMES, FRAME_PERIOD_S, STATIC_NAMES, SV_SLOTS
+from laneintent.data.schema import (
+    FRAME_PERIOD_S,
+    N_FEATURES,
+    N_STATIC_FEATURES,
+    SV_SLOTS,
+)
 from laneintent.data.windows.index import LAT, LON, N_SLOTS, VX, VY, TrajectoryIndex
 from laneintent.errors import DataError
 
-N_FEATURES = len(FEATURE_NAMES)
-N_STATIC = len(STATIC_NAMES)
 SYNTHETIC_ID = -1
 """``sv_<slot>`` value of a synthetic surrounding vehicle."""
 
@@ -164,7 +167,7 @@ def build_rows(index: TrajectoryIndex, rows: np.ndarray, config: PreprocessConfi
         _fill_block(index, rows[lo:hi], sv[lo:hi], synthetic[lo:hi], back, config,
                     features[lo:hi], scratch[: hi - lo])
 
-    static = np.zeros((n, N_STATIC), dtype=np.int8)
+    static = np.zeros((n, N_STATIC_FEATURES), dtype=np.int8)
     vclass = index.v_class[rows]
     static[np.arange(n), np.clip(vclass - 1, 0, 2)] = 1
     lane_now, lon_now = index.lane[rows], index.lon[rows]
@@ -285,7 +288,6 @@ def _feature_arrays(features: np.ndarray, layout: str) -> list[pa.Array]:
 
 __all__ = [
     "N_FEATURES",
-    "N_STATIC",
     "SYNTHETIC_ID",
     "FeatureBuffers",
     "Windows",

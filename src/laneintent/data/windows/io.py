@@ -17,14 +17,16 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from laneintent.data.labels import LK
-from laneintent.data.schema import FEATURE_NAMES, STATIC_NAMES, validate_trajectories, window_schema
+from laneintent.data.labels import CLASS_NAMES, LK
+from laneintent.data.schema import (
+    N_FEATURES,
+    N_STATIC_FEATURES,
+    STATIC_NAMES,
+    validate_trajectories,
+    window_schema,
+)
 from laneintent.data.sites import SiteGeometry
 from laneintent.errors import DataError
-
-N_FEATURES = len(FEATURE_NAMES)
-N_STATIC = len(STATIC_NAMES)
-
 
 # ---------------------------------------------------------------------------------------------
 # Window files
@@ -107,7 +109,7 @@ def window_data(table: pa.Table, path: str | Path | None = None) -> WindowData:
     else:
         first_feature = expected.names.index(STATIC_NAMES[-1]) + 1
         features = _column_features(table, steps, expected.names[first_feature:])
-    static = np.zeros((n, N_STATIC), dtype=np.float32)
+    static = np.zeros((n, N_STATIC_FEATURES), dtype=np.float32)
     for i, name in enumerate(STATIC_NAMES):
         static[:, i] = table.column(name).to_numpy()
     meta = table.select(expected.names[: expected.names.index(STATIC_NAMES[0])])
@@ -216,7 +218,7 @@ class WindowSet:
 
     def class_counts(self) -> dict[str, int]:
         return {name: int(np.sum(self.labels == code))
-                for code, name in enumerate(("LCL", "LK", "LCR"))}
+                for code, name in enumerate(CLASS_NAMES)}
 
 
 def load_window_set(paths: Sequence[str | Path], split: str | None) -> WindowSet:

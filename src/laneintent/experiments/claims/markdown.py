@@ -1,0 +1,73 @@
+"""``metrics/claims.md``: the claims table of a ``metrics/claims.json`` document."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from laneintent.experiments.claims.runs import LC_CLASSES
+from laneintent.experiments.claims.stats import LEVEL
+from laneintent.experiments.claims.verdicts import CLAIMS
+
+
+def _fmt(value: float | None, unit: str) -> str:
+    if value is None:
+        return "–"
+    if unit == "s":
+        return f"{value:+.2f} s"
+    if unit == "correlation":
+        return f"{value:+.2f}"
+    return f"{value:+.3f}"
+
+
+def render_markdown(document: Mapping[str, Any]) -> str:
+    """``metrics/claims.md``: the claims table of a :func:`compute_claims` document."""
+    seeds = document["seeds"]
+    level = round(100 * document.get("level", LEVEL))
+    lines = [
+        "# The paper's claims across seeds", "",
+        f"Seeds: {', '.join(map(str, seeds))} (n = {document['n_seeds']}); runs: "
+        f"{', '.join(document.get('runs', []))}.", "",
+        f"Each value is one seed's difference (or correlation); the interval is the {level} % "
+        "t interval of the mean across seeds. **holds**: the interval lies on the claimed side "
+        "of 0; **contradicted**: on the other side; **not shown**: it contains 0 (or one seed).",
+        "",
+        f"| claim | expected | per-seed values | mean | {level} % CI | verdict | paper |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    specs = [spec for spec in CLAIMS if spec.key in document]
+    for spec in specs:
+        entry = document[spec.key]
+        unit = entry["unit"]
+        values = ", ".join(_fmt(v, unit) for v in entry["values"])
+        ci = ("–" if entry["ci_low"] is None
+              else f"[{_fmt(entry['ci_low'], unit)}, {_fmt(entry['ci_high'], unit)}]")
+        lines.append(f"| {entry['title']} | {entry['expected']} | {values} | "
+                     f"{_fmt(entry['mean'], unit)} | {ci} | {entry['verdict']} | "
+                     f"{_fmt(entry['paper'], unit)} |")
+    for combined in document.get("combined", {}).values():
+        lines.append(f"| (c) static features help in at least one direction | – | – | – | – | "
+                     f"{combined['verdict']} | – |")
+    lines += ["", "## What each claim measures", ""]
+    for spec in specs:
+        entry = document[spec.key]
+        text = f"- **{entry['title']}** — {spec.explanation} Source: {entry['source']}. " \
+               f"Paper: {entry['paper_note']}."
+        if entry.get("note"):
+            text += f" Note: {entry['note']}."
+        lines.append(text)
+    reference = document.get("b_balancing_lc_recall_gain", {}).get("reference")
+    if reference:
+        parts = []
+        for c in LC_CLASSES:
+            stats = reference["no_balancing_recall"][c]
+            mean = "–" if stats["mean"] is None else f"{stats['mean']:.3f}"
+            parts.append(f"{c} {mean} (CS-LSTM in the paper: "
+                         f"{reference['paper_cs_lstm_recall'][c]:.3f})")
+        lines.append("- Recall without balancing, mean across seeds: " + "; ".join(parts) + ".")
+    for combined in document.get("combined", {}).values():
+        lines.append(f"- **(c) combined**: {combined['rule']} → {combined['verdict']}.")
+    if document.get("notes"):
+        lines += ["", "## Notes", ""]
+        lines += [f"- {note}" for note in document["notes"]]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,295 @@
+"""One pipeline run's metrics, the numbers the claims take from them, and the runs kept.
+
+A :class:`Run` holds the parsed metric files of one run (:data:`CLAIM_FILES`);
+:func:`extract_inputs` takes the claims' numbers out of them (:class:`RunInputs`), naming the
+file and key of anything missing; :func:`select_runs` keeps the complete runs, the newest one
+per seed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from datetime import datetime
+from typing import Any
+
+from laneintent.errors import DataError
+
+CLAIM_FILES = ("evaluate", "imbalance", "generalize")
+"""Metric files a run needs, by short name (``metrics/<name>.json`` in the pipeline)."""
+
+DEFAULT_METRIC_PATHS = {name: f"metrics/{name}.json" for name in CLAIM_FILES}
+
+DIRECTIONS = ("us101_to_i80", "i80_to_us101")
+LC_CLASSES = ("LCL", "LCR")
+
+
+class ClaimInputError(DataError):
+    """A run's metrics are missing, lack a key or hold the wrong type; names file and key."""
+
+
+@dataclass(frozen=True)
+class Run:
+    """The metrics of one pipeline run.
+
+    Parameters
+    ----------
+    label
+        How messages name the run: ``"workspace"``, ``"experiment 'x' (rev 1a2b3c4)"``, a
+        directory.
+    seed
+        Its ``base.seed`` parameter.
+    metrics
+        Parsed JSON per name in :data:`CLAIM_FILES`; ``None`` where unavailable.
+    paths
+        Where each file lives: repository-relative for DVC runs, a file path otherwise.
+    rev
+        Git revision (``"workspace"`` for the working tree), ``None`` for plain files.
+    timestamp
+        Commit time (or file time); ``None`` when unknown, which ranks oldest.
+    """
+
+    label: str
+    seed: int
+    metrics: Mapping[str, Any]
+    paths: Mapping[str, str] = field(default_factory=lambda: dict(DEFAULT_METRIC_PATHS))
+    rev: str | None = None
+    timestamp: datetime | None = None
+
+    def where(self, name: str) -> str:
+        """The file ``name`` as messages name it."""
+        path = self.paths.get(name, DEFAULT_METRIC_PATHS[name])
+        if self.rev is None:
+            return path
+        return f"{path} of {self.label}"
+
+    def with_metrics(self, metrics: Mapping[str, Any], *,
+                     timestamp: datetime | None = None) -> Run:
+        """A copy with some metric files replaced (e.g. the full files read from Git)."""
+        merged = {**self.metrics, **metrics}
+        return replace(self, metrics=merged,
+                       timestamp=self.timestamp if timestamp is None else timestamp)
+
+
+@dataclass(frozen=True)
+class RunInputs:
+    """The numbers of one run that the claims use (see :func:`extract_inputs`)."""
+
+    accuracy_k1: float
+    accuracy_k5: float
+    lk_precision_k1: float
+    lk_precision_k5: float
+    mcbe5_accuracy: float
+    mcbe20_accuracy: float
+    mcbe5_recall: Mapping[str, float]
+    no_balancing_recall: Mapping[str, float]
+    generalize_accuracy: Mapping[str, Mapping[str, float]]
+    detection_ttlc_s: tuple[float | None, ...]
+    detection_mean: tuple[float | None, ...]
+    ensemble_earliest_s: float
+    member_earliest_s: float
+    n_members: int
+
+
+@dataclass(frozen=True)
+class Selection:
+    """Complete runs, one per seed in seed order, with what was skipped and why."""
+
+    runs: list[Run]
+    inputs: list[RunInputs]
+    notes: list[str]
+
+    @property
+    def seeds(self) -> list[int]:
+        return [run.seed for run in self.runs]
+
+
+# ---------------------------------------------------------------------------------------------
+# Reading one run's numbers
+
+
+def _trail(keys: Sequence[str | int]) -> str:
+    text = ""
+    for key in keys:
+        text += f"[{key}]" if isinstance(key, int) else (f".{key}" if text else str(key))
+    return text
+
+
+def _at(obj: Any, keys: Sequence[str], where: str) -> Any:
+    current = obj
+    for depth, key in enumerate(keys):
+        if not isinstance(current, Mapping) or key not in current:
+            raise ClaimInputError(f"missing key {_trail(keys[:depth + 1])!r}", path=where)
+        current = current[key]
+    return current
+
+
+def _as_number(value: Any, trail: str, where: str, *, allow_none: bool = False) -> float | None:
+    if value is None and allow_none:
+        return None
+    # bool is an int subclass: a true/false where a number belongs is a malformed file.
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ClaimInputError(f"not a finite number at key {trail!r}: {value!r}", path=where)
+    return float(value)
+
+
+def _number(obj: Any, keys: Sequence[str], where: str) -> float:
+    value = _as_number(_at(obj, keys, where), _trail(keys), where)
+    assert value is not None
+    return value
+
+
+def _by_members(evaluate: Any, k: int, where: str) -> Mapping[str, Any]:
+    entries = _at(evaluate, ["by_members"], where)
+    if not isinstance(entries, list):
+        raise ClaimInputError(f"not a list at key 'by_members': {type(entries).__name__}",
+                              path=where)
+    for entry in entries:
+        if isinstance(entry, Mapping) and entry.get("n_members") == k:
+            return entry
+    raise ClaimInputError(f"missing key 'by_members[n_members={k}]'", path=where)
+
+
+def _curve(evaluate: Any, where: str) -> tuple[tuple[float | None, ...], tuple[float | None, ...]]:
+    keys = ["detection", "ensemble"]
+    columns = []
+    for name in ("ttlc_s", "mean"):
+        values = _at(evaluate, [*keys, name], where)
+        trail = _trail([*keys, name])
+        if not isinstance(values, list):
+            raise ClaimInputError(f"not a list at key {trail!r}: {type(values).__name__}",
+                                  path=where)
+        # Empty TTLC bins are written as null: keep them, the correlation skips them.
+        columns.append(tuple(_as_number(v, f"{trail}[{i}]", where, allow_none=name == "mean")
+                             for i, v in enumerate(values)))
+    if len(columns[0]) != len(columns[1]):
+        raise ClaimInputError("detection.ensemble: ttlc_s and mean differ in length "
+                              f"({len(columns[0])} vs {len(columns[1])})", path=where)
+    return columns[0], columns[1]
+
+
+def extract_inputs(run: Run) -> RunInputs:
+    """The numbers the claims need from a run's three metric files.
+
+    Raises
+    ------
+    ClaimInputError
+        A file is missing or lacks a key; the message names the file (and run) and the key.
+    """
+    files = {}
+    for name in CLAIM_FILES:
+        data = run.metrics.get(name)
+        if not isinstance(data, Mapping):
+            raise ClaimInputError("metrics not available (file missing or unreadable)"
+                                  if data is None else "not a JSON object", path=run.where(name))
+        files[name] = data
+    evaluate, imbalance, generalize = (files[name] for name in CLAIM_FILES)
+    w_eval, w_imb, w_gen = (run.where(name) for name in CLAIM_FILES)
+
+    one, five = _by_members(evaluate, 1, w_eval), _by_members(evaluate, 5, w_eval)
+    where_1 = f"{w_eval} (by_members[n_members=1])"
+    where_5 = f"{w_eval} (by_members[n_members=5])"
+    methods = _at(imbalance, ["methods"], w_imb)
+    ttlc, mean = _curve(evaluate, w_eval)
+    n_members = _number(evaluate, ["n_members"], w_eval)
+    return RunInputs(
+        accuracy_k1=_number(one, ["multiclass", "accuracy"], where_1),
+        accuracy_k5=_number(five, ["multiclass", "accuracy"], where_5),
+        lk_precision_k1=_number(one, ["multiclass", "precision", "LK"], where_1),
+        lk_precision_k5=_number(five, ["multiclass", "precision", "LK"], where_5),
+        mcbe5_accuracy=_number(methods, ["MCBE (5)", "multiclass", "accuracy"],
+                               f"{w_imb} (methods)"),
+        mcbe20_accuracy=_number(methods, ["MCBE (20)", "multiclass", "accuracy"],
+                                f"{w_imb} (methods)"),
+        mcbe5_recall={c: _number(methods, ["MCBE (5)", "multiclass", "recall", c],
+                                 f"{w_imb} (methods)") for c in LC_CLASSES},
+        no_balancing_recall={c: _number(methods, ["no balancing", "multiclass", "recall", c],
+                                        f"{w_imb} (methods)") for c in LC_CLASSES},
+        generalize_accuracy={d: {m: _number(generalize, [d, m, "accuracy"], w_gen)
+                                 for m in ("AE-SVM5", "AE-SVM5*")} for d in DIRECTIONS},
+        detection_ttlc_s=ttlc,
+        detection_mean=mean,
+        ensemble_earliest_s=_number(evaluate, ["detection", "ensemble", "earliest_detection_s"],
+                                    w_eval),
+        member_earliest_s=_number(evaluate, ["detection", "member", "earliest_detection_s"],
+                                  w_eval),
+        n_members=int(n_members),
+    )
+
+
+def seed_from_params(params: Any, where: str) -> int:
+    """``base.seed`` of a parsed ``params.yaml``; :class:`ClaimInputError` naming ``where``."""
+    value = _at(params, ["base", "seed"], where)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ClaimInputError(f"not an integer at key 'base.seed': {value!r}", path=where)
+    return value
+
+
+def run_from_files(label: str, params: Any, metrics: Mapping[str, Any],
+                   paths: Mapping[str, str], *, params_path: str,
+                   timestamp: datetime | None = None) -> Run:
+    """A :class:`Run` from parsed files of one run directory (``--metrics-dir``)."""
+    return Run(label=label, seed=seed_from_params(params, params_path), metrics=dict(metrics),
+               paths=dict(paths), rev=None, timestamp=timestamp)
+
+
+# ---------------------------------------------------------------------------------------------
+# Selecting runs
+
+
+def _rank(run: Run) -> datetime:
+    return run.timestamp or datetime.min
+
+
+def select_runs(runs: Iterable[Run], *, strict: bool = False,
+                notes: Iterable[str] = ()) -> Selection:
+    """The complete runs, the newest one per seed, in seed order.
+
+    Parameters
+    ----------
+    runs
+        Candidate runs.
+    strict
+        Raise on the first incomplete run (explicitly given files) instead of skipping it
+        with a note (a DVC listing holds old commits and half-finished experiments).
+    notes
+        Earlier notes to carry along.
+
+    Raises
+    ------
+    ClaimInputError
+        No run given, no complete run (the message names the first problem), or ``strict``
+        and a run is incomplete.
+    """
+    notes = list(notes)
+    runs = list(runs)
+    if not runs:
+        raise ClaimInputError("no runs found with a base.seed parameter"
+                              + (f" ({notes[0]})" if notes else ""))
+    complete: dict[int, list[tuple[Run, RunInputs]]] = {}
+    problems: list[str] = []
+    for run in runs:
+        try:
+            inputs = extract_inputs(run)
+        except ClaimInputError as exc:
+            if strict:
+                raise
+            problems.append(str(exc))
+            notes.append(f"skipped (incomplete) {exc}")
+            continue
+        complete.setdefault(run.seed, []).append((run, inputs))
+    if not complete:
+        raise ClaimInputError(f"no complete run among {len(runs)}: {problems[0]}")
+    chosen_runs, chosen_inputs = [], []
+    for seed in sorted(complete):
+        candidates = complete[seed]
+        # max() keeps the first of equal stamps: document order decides ties.
+        run, inputs = max(candidates, key=lambda pair: _rank(pair[0]))
+        if len(candidates) > 1:
+            names = ", ".join(c.label for c, _ in candidates)
+            notes.append(f"seed {seed}: {len(candidates)} runs ({names}); kept the newest, "
+                         f"{run.label}")
+        chosen_runs.append(run)
+        chosen_inputs.append(inputs)
+    return Selection(runs=chosen_runs, inputs=chosen_inputs, notes=notes)

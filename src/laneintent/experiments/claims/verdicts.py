@@ -1,0 +1,213 @@
+"""The paper's claims: how each run's value is computed, what the paper says, the verdicts.
+
+:data:`CLAIMS` lists the (sub-)claims; :func:`compute_claims` builds the
+``metrics/claims.json`` document from the selected runs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from laneintent.evaluation import paper
+from laneintent.experiments.claims.runs import DIRECTIONS, LC_CLASSES, RunInputs, Selection
+from laneintent.experiments.claims.stats import (
+    CONTRADICTED,
+    HOLDS,
+    LEVEL,
+    NEGATIVE,
+    NOT_SHOWN,
+    POSITIVE,
+    spearman_ttlc,
+    t_interval,
+    verdict,
+)
+
+CS_LSTM_RECALL = {"LCL": 0.598, "LK": 0.996, "LCR": 0.431}
+"""§IV: recall of Deo & Trivedi's CS-LSTM intention module, trained without balancing."""
+
+
+@dataclass(frozen=True)
+class ClaimSpec:
+    """One (sub-)claim: how a run's value is computed and what the paper says."""
+
+    key: str
+    title: str
+    value: Callable[[RunInputs], float | None]
+    expected: str
+    unit: str
+    source: str
+    paper: float | None
+    paper_note: str
+    explanation: str
+
+
+def _paper_accuracy(k: int) -> float:
+    return paper.ADOPTED_BY_MEMBERS[k]["accuracy"]
+
+
+def _paper_static_gain(direction: str) -> float:
+    table = paper.GENERALIZATION[direction]
+    return round(table["AE-SVM5*"]["accuracy"] - table["AE-SVM5"]["accuracy"], 6)
+
+
+def _lc_recall_gain(x: RunInputs) -> float:
+    return float(np.mean([x.mcbe5_recall[c] - x.no_balancing_recall[c] for c in LC_CLASSES]))
+
+
+CLAIMS: tuple[ClaimSpec, ...] = (
+    ClaimSpec(
+        key="a_mcbe5_vs_1_accuracy",
+        title="(a) MCBE β = 5 beats β = 1: accuracy",
+        value=lambda x: x.accuracy_k5 - x.accuracy_k1,
+        expected=POSITIVE, unit="accuracy",
+        source="metrics/evaluate.json by_members (evaluate stage, the trained MCBE): multiclass "
+               "accuracy of the first 5 members minus that of the first member",
+        paper=round(_paper_accuracy(5) - _paper_accuracy(1), 6),
+        paper_note=f"accuracy {_paper_accuracy(1):.3f} → {_paper_accuracy(5):.3f} "
+                   "(AE-SVM → AE-SVM5, both highways; the adopted accuracy is the multiclass "
+                   "accuracy)",
+        explanation="Soft-voting five balanced base learners should classify more windows "
+                    "correctly than one."),
+    ClaimSpec(
+        key="a_mcbe5_vs_1_lk_precision",
+        title="(a) MCBE β = 5 beats β = 1: LK precision",
+        value=lambda x: x.lk_precision_k5 - x.lk_precision_k1,
+        expected=POSITIVE, unit="precision",
+        source="metrics/evaluate.json by_members (evaluate stage): multiclass LK precision of "
+               "the first 5 members minus that of the first member",
+        paper=None,
+        paper_note="not given: the paper reports no per-class precision by ensemble size "
+                   "(only the adopted precision, 0.904 → 0.912)",
+        explanation="Each member sees a different share of the plentiful LK windows, so the "
+                    "ensemble should confuse fewer lane changes with lane keeping."),
+    ClaimSpec(
+        key="a_mcbe20_vs_5_accuracy",
+        title="(a) MCBE β = 20 vs β = 5: accuracy",
+        value=lambda x: x.mcbe20_accuracy - x.mcbe5_accuracy,
+        expected=POSITIVE, unit="accuracy",
+        source="metrics/imbalance.json methods (baselines stage, the comparators' own "
+               "autoencoder, not the evaluate stage's models): 'MCBE (20)' minus 'MCBE (5)' "
+               "multiclass accuracy",
+        paper=round(_paper_accuracy(20) - _paper_accuracy(5), 6),
+        paper_note=f"accuracy {_paper_accuracy(5):.3f} → {_paper_accuracy(20):.3f} "
+                   "(AE-SVM5 → AE-SVM20): the paper's gains flatten after 5 learners",
+        explanation="More members beyond five add little in the paper (+0.001); "
+                    "'not shown' is the expected outcome at this scale."),
+    ClaimSpec(
+        key="b_balancing_lc_recall_gain",
+        title="(b) without balancing, LC recall collapses",
+        value=_lc_recall_gain,
+        expected=POSITIVE, unit="recall",
+        source="metrics/imbalance.json methods: 'MCBE (5)' minus 'no balancing' multiclass "
+               "recall, averaged over LCL and LCR",
+        paper=None,
+        paper_note="no MCBE − unbalanced figure in the paper; for reference, the unbalanced "
+                   f"CS-LSTM recall is LCL {CS_LSTM_RECALL['LCL']:.3f}, LCR "
+                   f"{CS_LSTM_RECALL['LCR']:.3f} (see 'reference')",
+        explanation="A classifier trained on the imbalanced set favours LK; balancing should "
+                    "recover the lane-change recall."),
+    *(ClaimSpec(
+        key=f"c_static_{direction}",
+        title=f"(c) static features help generalization: {direction.replace('_', ' ')}",
+        value=lambda x, d=direction: (x.generalize_accuracy[d]["AE-SVM5*"]
+                                      - x.generalize_accuracy[d]["AE-SVM5"]),
+        expected=POSITIVE, unit="accuracy",
+        source=f"metrics/generalize.json {direction}: 'AE-SVM5*' minus 'AE-SVM5' accuracy",
+        paper=_paper_static_gain(direction),
+        paper_note=f"accuracy {paper.GENERALIZATION[direction]['AE-SVM5']['accuracy']:.3f} → "
+                   f"{paper.GENERALIZATION[direction]['AE-SVM5*']['accuracy']:.3f} "
+                   "(AE-SVM5 → AE-SVM5★)",
+        explanation="The claim needs only one direction: see the combined verdict below.")
+      for direction in DIRECTIONS),
+    ClaimSpec(
+        key="d_lc_probability_vs_ttlc_spearman",
+        title="(d) mean LC probability rises as TTLC → 0",
+        value=lambda x: spearman_ttlc(x.detection_ttlc_s, x.detection_mean),
+        expected=NEGATIVE, unit="correlation",
+        source="metrics/evaluate.json detection.ensemble: Spearman correlation of ttlc_s and "
+               "mean (the ensemble's mean probability of the true LC class), empty bins skipped",
+        paper=None,
+        paper_note="shown as a figure only (mean ± std vs TTLC)",
+        explanation="The closer the crossing, the more confident the ensemble should be: "
+                    "a negative rank correlation with TTLC."),
+    ClaimSpec(
+        key="d_ensemble_detection_gain_s",
+        title="(d) the ensemble detects earlier than one member",
+        value=lambda x: x.ensemble_earliest_s - x.member_earliest_s,
+        expected=POSITIVE, unit="s",
+        source="metrics/evaluate.json detection: ensemble minus member earliest_detection_s "
+               "(largest TTLC from which the mean LC probability stays ≥ 0.5)",
+        paper=paper.ENSEMBLE_DETECTION_GAIN_S,
+        paper_note=f"about +{paper.ENSEMBLE_DETECTION_GAIN_S:.1f} s with 20 members",
+        explanation="Positive = the ensemble is confident at a larger TTLC, i.e. earlier. "
+                    "The TTLC bins are 0.1 s wide and the detection time is capped at the "
+                    "horizon (when both reach it the difference is 0); the ensemble here has "
+                    "evaluate's n_members (see 'reference'), not necessarily the paper's 20."),
+)
+
+COMBINED_C = "c_static_features_either_direction"
+
+
+def _stats(values: Sequence[float | None]) -> dict[str, Any]:
+    mean, low, high = t_interval(values)
+    return {"values": list(values), "mean": mean, "ci_low": low, "ci_high": high}
+
+
+def _claim_entry(spec: ClaimSpec, seeds: list[int], inputs: list[RunInputs]) -> dict[str, Any]:
+    values = [spec.value(x) for x in inputs]
+    entry: dict[str, Any] = {
+        "title": spec.title, "seeds": seeds, **_stats(values),
+        "expected": spec.expected, "unit": spec.unit, "source": spec.source,
+        "paper": spec.paper, "paper_note": spec.paper_note, "level": LEVEL,
+    }
+    entry["verdict"] = verdict(entry["ci_low"], entry["ci_high"], spec.expected)
+    missing = [s for s, v in zip(seeds, values, strict=True) if v is None]
+    used = len(values) - len(missing)
+    notes = []
+    if missing:
+        notes.append(f"undefined for seed(s) {', '.join(map(str, missing))} "
+                     "(fewer than 3 non-empty bins or a constant curve)")
+    if used == 1:
+        notes.append("one seed: no interval, so not shown")
+    elif used == 0:
+        notes.append("no value for any seed")
+    entry["note"] = "; ".join(notes) or None
+    return entry
+
+
+def compute_claims(selection: Selection) -> dict[str, Any]:
+    """The ``metrics/claims.json`` document: one entry per (sub-)claim plus ``n_seeds``.
+
+    Each entry holds ``values`` (seed order), ``seeds``, ``mean``, ``ci_low``, ``ci_high``
+    (``None`` with one seed), ``verdict``, ``expected`` (``"> 0"`` / ``"< 0"``), ``source``,
+    ``paper`` (the paper's figure for the same quantity, or ``None``) and ``paper_note``.
+    Top level also holds ``seeds``, ``runs`` (which run gave each seed), ``notes`` and
+    ``combined`` (claim (c)'s verdict over both directions).
+    """
+    seeds = selection.seeds
+    inputs = selection.inputs
+    document: dict[str, Any] = {"n_seeds": len(seeds), "seeds": seeds, "level": LEVEL,
+                                "runs": [run.label for run in selection.runs],
+                                "notes": list(selection.notes)}
+    for spec in CLAIMS:
+        document[spec.key] = _claim_entry(spec, seeds, inputs)
+    document["b_balancing_lc_recall_gain"]["reference"] = {
+        "no_balancing_recall": {c: _stats([x.no_balancing_recall[c] for x in inputs])
+                                for c in LC_CLASSES},
+        "mcbe5_recall": {c: _stats([x.mcbe5_recall[c] for x in inputs]) for c in LC_CLASSES},
+        "paper_cs_lstm_recall": {c: CS_LSTM_RECALL[c] for c in LC_CLASSES},
+    }
+    document["d_ensemble_detection_gain_s"]["reference"] = {
+        "n_members": [x.n_members for x in inputs]}
+    directions = [document[f"c_static_{d}"]["verdict"] for d in DIRECTIONS]
+    combined = (HOLDS if HOLDS in directions
+                else CONTRADICTED if all(v == CONTRADICTED for v in directions) else NOT_SHOWN)
+    document["combined"] = {COMBINED_C: {
+        "verdict": combined, "from": [f"c_static_{d}" for d in DIRECTIONS],
+        "rule": "holds if either direction holds; contradicted if both are contradicted",
+    }}
+    return document

@@ -1,0 +1,136 @@
+"""Cross-site generalization (paper §IV-B): train on one site, score on the other.
+
+Per direction (:data:`DIRECTIONS`: US-101 → I-80 and I-80 → US-101) the ``train_ae`` and
+``train_mcbe`` code paths (:mod:`laneintent.experiments.shared_ae`,
+:mod:`laneintent.experiments.ae_svm`) are run on the source site's training windows and the
+target site's windows are scored, balanced as the ``evaluate`` stage balances its test set.
+Keyed like the paper's tables "US-101 model on I80 data" and "I80 model on US-101 data":
+AE-SVM, AE-SVM<k>, AE-SVM★ (``AE-SVM*``) and AE-SVM<k>★, with 95 % bootstrap intervals over
+target vehicles. What ``metrics/generalize.json`` holds.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+
+from laneintent.config import AETrainConfig, EvaluateConfig, GeneralizeConfig, MCBEConfig
+from laneintent.data.windows.io import WindowSet
+from laneintent.evaluation.summary import bootstrap_summary, classification_summary, ensemble_proba
+from laneintent.experiments.ae_svm import (
+    balanced_test_set,
+    fit_ensemble,
+    member_probabilities,
+    shared_encoder,
+)
+from laneintent.experiments.shared_ae import train_autoencoder
+from laneintent.models.checkpoints import save_autoencoder
+from laneintent.models.encoder import SequenceEncoder
+
+DIRECTIONS: tuple[tuple[str, str], ...] = (("us101", "i80"), ("i80", "us101"))
+"""(source, target) site pairs, in the order they are run and reported."""
+
+Log = Callable[[str], None]
+LoadWindows = Callable[[str, str | None], WindowSet]
+"""``load(site, split)``: the windows of one site, ``split`` ``"train"``, ``"test"`` or
+``None`` (all), as :func:`laneintent.data.windows.io.load_window_set` reads them."""
+
+
+def cross_site_scores(train: WindowSet, test: WindowSet, ae: AETrainConfig, mcbe: MCBEConfig,
+                      evaluate: EvaluateConfig, n_estimators: int, seed: int, *,
+                      progress: bool = True, log: Log | None = None,
+                      label: str = "") -> dict[str, object]:
+    """One direction: models trained on ``train``, scored on the (balanced) ``test`` windows.
+
+    Parameters
+    ----------
+    train
+        The source site's training windows.
+    test
+        The target site's windows, already balanced (:func:`balanced_test_set`).
+    ae, mcbe, evaluate
+        The ``train_ae``, ``mcbe`` and ``evaluate`` sections; ``mcbe.n_estimators`` and
+        ``mcbe.static_features`` are replaced by ``n_estimators`` and both settings.
+    n_estimators
+        k: the ensemble size of AE-SVM<k> (its first member alone is AE-SVM).
+    seed
+        ``base.seed``: the autoencoder, the ensembles and the bootstrap are seeded from it.
+    progress
+        Show the autoencoder's progress bar.
+    log
+        Receives one line per model (``label`` first).
+
+    Returns
+    -------
+    dict
+        ``test_windows`` (class counts) and, per model name, the multiclass measures plus
+        ``adopted`` and ``bootstrap``.
+    """
+    shared = mcbe.encoder_placement == "shared"
+    warm = not shared and mcbe.per_learner.warm_start
+    model = scaler = None
+    if shared or warm:
+        # The source site's own autoencoder: the train_ae one has seen the target site.
+        model, scaler, _ = train_autoencoder(train, ae, seed, progress=progress)
+    results: dict[str, object] = {"test_windows": test.class_counts()}
+    with tempfile.TemporaryDirectory(prefix="generalize-ae-") as scratch:
+        checkpoint = None
+        if warm:
+            checkpoint = Path(scratch) / "autoencoder.safetensors"
+            save_autoencoder(checkpoint, model, scaler)
+        for static in (False, True):
+            member_config = replace(mcbe, n_estimators=n_estimators, static_features=static)
+            encoder = shared_encoder(model, scaler, member_config, ae) if shared else None
+            _score_static_setting(results, train, test, ae, member_config, evaluate, seed,
+                                  encoder=encoder, checkpoint=checkpoint, log=log, label=label)
+    return results
+
+
+def _score_static_setting(results: dict[str, object], train: WindowSet, test: WindowSet,
+                          ae: AETrainConfig, member_config: MCBEConfig,
+                          evaluate: EvaluateConfig, seed: int, *, encoder: SequenceEncoder | None,
+                          checkpoint: Path | None, log: Log | None, label: str) -> None:
+    """AE-SVM and AE-SVM<k> (``*`` with static features) of one direction, into ``results``."""
+    n_estimators = member_config.n_estimators
+    static = member_config.static_features
+    ensemble = fit_ensemble(train, member_config, ae, encoder, seed, checkpoint)
+    proba = member_probabilities(ensemble, test, member_config, encoder)
+    star = "*" if static else ""
+    for name, n in ((f"AE-SVM{star}", 1), (f"AE-SVM{n_estimators}{star}", n_estimators)):
+        p = ensemble_proba(proba, n)
+        summary = classification_summary(test.labels, p, test.ttlc, evaluate)
+        results[name] = {
+            **summary["multiclass"],
+            "adopted": summary["adopted"],
+            "bootstrap": bootstrap_summary(test.labels, p, test.ttlc, test.vehicles,
+                                           evaluate, seed),
+        }
+        if log is not None:
+            log(f"{label} {name}: accuracy {summary['multiclass']['accuracy']:.3f}")
+
+
+def run_generalization(load: LoadWindows, ae: AETrainConfig, mcbe: MCBEConfig,
+                       evaluate: EvaluateConfig, config: GeneralizeConfig, seed: int, *,
+                       progress: bool = True, log: Log | None = None) -> dict[str, object]:
+    """Both :data:`DIRECTIONS`, each scored by :func:`cross_site_scores`.
+
+    ``load`` reads one site's windows (:data:`LoadWindows`), called per direction so that only
+    one direction's windows are in memory at a time. The target's windows are all of them or
+    its test vehicles' (``config.target_split``), balanced with the purpose
+    ``generalize-<target>``.
+
+    Returns what ``metrics/generalize.json`` holds: ``n_estimators``, ``target_split`` and
+    ``<source>_to_<target>`` per direction.
+    """
+    report: dict[str, object] = {"n_estimators": config.n_estimators,
+                                 "target_split": config.target_split}
+    split = None if config.target_split == "all" else "test"
+    for source, target in DIRECTIONS:
+        train = load(source, "train")
+        test = balanced_test_set(load(target, split), seed, f"generalize-{target}")
+        report[f"{source}_to_{target}"] = cross_site_scores(
+            train, test, ae, mcbe, evaluate, config.n_estimators, seed, progress=progress,
+            log=log, label=f"generalize {source}→{target}")
+    return report

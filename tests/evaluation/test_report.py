@@ -1,0 +1,121 @@
+"""``metrics/report.md`` (:func:`laneintent.evaluation.report.build_report`) on minimal inputs."""
+
+from __future__ import annotations
+
+from laneintent.evaluation import paper
+from laneintent.evaluation.report import build_report
+
+
+def lines_of(**inputs: object) -> list[str]:
+    return build_report(**{"source": "sim", **inputs}).splitlines()
+
+
+def interval(low: float, high: float) -> dict:
+    return {"low": low, "high": high, "level": 0.95, "n_resamples": 10}
+
+
+def balanced(accuracy: float, f1: float) -> dict:
+    return {"multiclass": {"accuracy": accuracy,
+                           "recall": {"LCL": 0.61, "LK": 0.62, "LCR": 0.63}},
+            "adopted": {"f1": f1},
+            "bootstrap": {"accuracy": interval(0.5, 0.6), "adopted_f1": interval(0.7, 0.8)}}
+
+
+def events(n: int) -> dict:
+    return {"n_events": n, "n_observed_ttlc_ge": {"1s": n - 1, "2s": n - 2},
+            "flagged": {"ttlc_ge_1s": 0.75}, "median_lead_s": 2.2,
+            "median_lead_s_observed_ttlc_ge": {"1s": 2.4, "2s": None}}
+
+
+def test_the_data_source_is_stated_first() -> None:
+    simulated = lines_of()
+    assert simulated[0] == "# laneintent report"
+    assert simulated[2].startswith("**The data is simulated.**")
+    assert "not from the real NGSIM recordings" in simulated[2]
+    real = lines_of(source="ngsim")
+    assert real[2] == ("**The data is the real NGSIM US-101 and I-80 trajectory data** "
+                       "(source `ngsim`).")
+    assert "simulated" not in real[2]
+    # Nothing given, no tables.
+    assert not any(line.startswith("|") for line in simulated + real)
+
+
+def test_distribution_and_adopted_metrics_beside_the_papers() -> None:
+    preprocess = {"sites": {"i80": {"windows": {"LCL": 30, "LCR": 10, "LK": 160}}}}
+    evaluate = {"n_members": 2, "by_members": [
+        {"n_members": 2, "adopted": {"precision": 0.9, "recall": 0.99, "f1": 0.94,
+                                     "accuracy": 0.8}}],
+        "detection": {"member_index": 1, "member": {"earliest_detection_s": 2.0},
+                      "ensemble": {"earliest_detection_s": 2.3}}}
+    lines = lines_of(preprocess=preprocess, evaluate=evaluate)
+    assert "| i80 | ours | 30 (15.0 %) | 10 (5.0 %) | 160 (80.0 %) |" in lines
+    assert "| i80 | paper | 48284 (5.1 %) | 10938 (1.2 %) | 882017 (93.7 %) |" in lines
+    assert not any(line.startswith("| us101 | ours") for line in lines)
+    theirs = paper.ADOPTED_BY_MEMBERS[2]
+    assert theirs == {"precision": 0.907, "recall": 0.986, "f1": 0.945, "accuracy": 0.827}
+    assert ("| AE-SVM2 | 0.907 | 0.900 | -0.007 | 0.986 | 0.990 | +0.004 | 0.945 | 0.940 | "
+            "-0.005 | 0.827 | 0.800 | -0.027 |") in lines
+    assert "| AE-SVM20 | 0.911 | – | – | 0.991 | – | – | 0.949 | – | – | 0.834 | – | – |" in lines
+    assert not any("bootstrap intervals" in line for line in lines)  # none given
+    assert any("from TTLC 2.0 s for one random member (#1) and from 2.3 s for the 2-member "
+               "ensemble (ensemble earlier by +0.3 s; paper: about +0.5 s" in line
+               for line in lines)
+
+
+def test_generalization_and_baselines_beside_the_papers() -> None:
+    generalize = {"i80_to_us101": {"AE-SVM": {
+        "precision": {"LCL": 0.11, "LK": 0.22, "LCR": 0.33},
+        "recall": {"LCL": 0.44, "LK": 0.55, "LCR": 0.66}, "accuracy": 0.777}}}
+    baselines = {"models": {"SP-CNN": {"precision": 0.8, "recall": 0.9, "f1": 0.85,
+                                       "accuracy": 0.7, "lk_recall": 0.65}}}
+    lines = lines_of(generalize=generalize, baselines=baselines)
+    assert "## I80 model on US-101 data (paper Table \"I80 model on US-101 data\")" in lines
+    at = lines.index("| AE-SVM | ours | 0.110 | 0.220 | 0.330 | 0.440 | 0.550 | 0.660 | 0.777 |")
+    # Our row follows the paper's row of the same model and direction.
+    assert lines[at - 1] == ("| AE-SVM | paper | 0.762 | 0.655 | 0.853 | 0.793 | 0.788 | "
+                             "0.659 | 0.744 |")
+    assert lines.count("| AE-SVM | ours | 0.110 | 0.220 | 0.330 | 0.440 | 0.550 | 0.660 | "
+                       "0.777 |") == 1  # not in the other direction
+    assert "| SP-CNN | paper | 0.881 | 0.988 | 0.931 | 0.785 | 0.776 |" in lines
+    assert "| SP-CNN | ours | 0.800 | 0.900 | 0.850 | 0.700 | 0.650 |" in lines
+    assert "| V-CNN | paper | 0.849 | 0.993 | 0.915 | 0.774 | 0.698 |" in lines
+    assert not any(line.startswith("| V-CNN | ours") for line in lines)
+
+
+def test_imbalance_transfer_and_fidelity_sections() -> None:
+    imbalance = {"method_order": ["B", "A"], "methods": {
+        "A": {**balanced(0.81, 0.91), "training_set": {"lk_share_used": 0.25}},
+        "B": balanced(0.82, 0.92)}}
+    transfer = {"sample": {"rows": 1234, "vehicles": 56, "site": "us101"},
+                "clean": {"balanced": balanced(0.71, 0.87),
+                          "n_windows": 300, "events": events(9),
+                          "lk_false_alarm_rate": {"value": 0.12}},
+                "noisy": {"balanced": balanced(0.65, 0.8), "n_windows": 300}}
+    fidelity = {"measures": {"speed": {"n_simulated": 10, "n_real": 20,
+                                       "simulated": {"p50": 14.0, "p90": 20.0},
+                                       "real": {"p50": 15.0, "p90": 21.0},
+                                       "wasserstein": 0.5, "ks": 0.1}},
+                "lane_changes_per_vehicle": {"simulated": 0.2, "real": 0.15}}
+    lines = lines_of(imbalance=imbalance, transfer=transfer, fidelity=fidelity)
+    rows = [line for line in lines if line.startswith("| A |") or line.startswith("| B |")]
+    assert rows == [  # in method_order, not key order
+        "| B | 0.610 | 0.620 | 0.630 | 0.820 | [0.500, 0.600] | 0.920 | [0.700, 0.800] |  |",
+        "| A | 0.610 | 0.620 | 0.630 | 0.810 | [0.500, 0.600] | 0.910 | [0.700, 0.800] | 25% |",
+    ]
+    assert any("(1234 rows, 56 vehicles of NGSIM us101; never trained on)" in line
+               for line in lines)
+    assert ("| real sample | 300 | 0.710 | [0.500, 0.600] | 0.870 | [0.700, 0.800] | 0.610 | "
+            "0.620 | 0.630 | 0.120 | 0.750 | 2.200 s |") in lines
+    assert any(line.startswith("| real + noise | 300 | 0.650 |") for line in lines)
+    assert ("Real lane-change events: 9 with windows (8 observed at TTLC ≥ 1s, 7 observed at "
+            "TTLC ≥ 2s); the median lead among events observed at TTLC ≥ 1s: 2.400 s, 2s: – s."
+            in lines)
+    assert ("| speed | 10 | 20 | 14.000 | 15.000 | 20.000 | 21.000 | 0.500 | 0.100 |" in lines)
+    assert "Lane changes per vehicle: simulated 0.200, real 0.150." in lines
+
+
+def test_figures_are_linked() -> None:
+    lines = lines_of(figures=("plots/a.png", "plots/b.png"))
+    at = lines.index("## Figures")
+    assert lines[at + 2:at + 4] == ["- [plots/a.png](plots/a.png)",
+                                    "- [plots/b.png](plots/b.png)"]

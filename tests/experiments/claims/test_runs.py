@@ -1,0 +1,70 @@
+"""A run's numbers out of its metric files, and which runs are kept."""
+
+from __future__ import annotations
+
+import pytest
+
+from laneintent.experiments import claims
+from tests.experiments.test_claims import metric_files
+
+
+def test_missing_key_names_file_and_key() -> None:
+    files = metric_files()
+    del files["imbalance"]["methods"]["MCBE (20)"]
+    run = claims.Run(label="r", seed=0, metrics=files, paths={
+        "evaluate": "r/evaluate.json", "imbalance": "r/imbalance.json",
+        "generalize": "r/generalize.json"})
+    with pytest.raises(claims.ClaimInputError, match=r"r/imbalance\.json.*'MCBE \(20\)'"):
+        claims.select_runs([run], strict=True)
+    files = metric_files()
+    files["evaluate"]["by_members"] = files["evaluate"]["by_members"][:2]
+    with pytest.raises(claims.ClaimInputError, match=r"by_members\[n_members=5\]"):
+        claims.extract_inputs(claims.Run(label="r", seed=0, metrics=files))
+
+
+def test_extract_inputs_takes_each_number_from_its_file_and_key() -> None:
+    inputs = claims.extract_inputs(claims.Run(label="r", seed=0, metrics=metric_files()))
+    assert (inputs.accuracy_k1, inputs.accuracy_k5) == (0.80, 0.81)
+    assert (inputs.lk_precision_k1, inputs.lk_precision_k5) == (0.70, 0.68)
+    assert (inputs.mcbe5_accuracy, inputs.mcbe20_accuracy) == (0.790, 0.791)
+    assert inputs.mcbe5_recall == {"LCL": 0.85, "LCR": 0.70}
+    assert inputs.no_balancing_recall == {"LCL": 0.42, "LCR": 0.03}
+    assert inputs.generalize_accuracy == {
+        "us101_to_i80": {"AE-SVM5": 0.74, "AE-SVM5*": 0.76},
+        "i80_to_us101": {"AE-SVM5": 0.75, "AE-SVM5*": 0.73}}
+    assert inputs.detection_mean == (0.9, 0.8, None, 0.6, 0.5, 0.4)
+    assert (inputs.member_earliest_s, inputs.ensemble_earliest_s) == (3.0, 3.5)
+    assert inputs.n_members == 5
+
+
+def test_a_bool_or_a_missing_file_is_named() -> None:
+    files = metric_files()
+    files["evaluate"]["n_members"] = True
+    with pytest.raises(claims.ClaimInputError, match=r"not a finite number at key 'n_members'"):
+        claims.extract_inputs(claims.Run(label="r", seed=0, metrics=files))
+    files = metric_files()
+    del files["generalize"]
+    with pytest.raises(claims.ClaimInputError,
+                       match=r"^metrics/generalize\.json: metrics not available"):
+        claims.extract_inputs(claims.Run(label="r", seed=0, metrics=files))
+
+
+def test_select_runs_skips_incomplete_runs_and_keeps_the_newest_per_seed() -> None:
+    from datetime import datetime
+
+    broken = metric_files()
+    del broken["imbalance"]["methods"]
+    runs = [claims.Run(label="old", seed=1, metrics=metric_files(),
+                       timestamp=datetime(2025, 1, 1)),
+            claims.Run(label="new", seed=1, metrics=metric_files(acc=(0.5, 0.6)),
+                       timestamp=datetime(2025, 1, 2)),
+            claims.Run(label="broken", seed=0, metrics=broken)]
+    selection = claims.select_runs(runs)
+    assert selection.seeds == [1]
+    assert [r.label for r in selection.runs] == ["new"]
+    assert selection.inputs[0].accuracy_k1 == 0.5
+    assert any(n.startswith("skipped (incomplete)") and "'methods'" in n for n in selection.notes)
+    with pytest.raises(claims.ClaimInputError, match="no complete run among 1"):
+        claims.select_runs(runs[2:])
+    with pytest.raises(claims.ClaimInputError, match="no runs found"):
+        claims.select_runs([])

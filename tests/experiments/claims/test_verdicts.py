@@ -1,0 +1,86 @@
+"""The claims document: per-seed values, intervals, verdicts and the paper's figures."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from laneintent.experiments import claims
+from tests.experiments.test_claims import (
+    ACC_GAIN,
+    BETA20_GAIN,
+    LK_GAIN,
+    SEEDS,
+    expected_interval,
+    metric_files,
+    seed_runs,
+)
+
+
+def test_means_intervals_and_verdicts_across_seeds() -> None:
+    doc = claims.compute_claims(claims.select_runs(seed_runs()))
+    assert doc["n_seeds"] == 4
+    assert doc["seeds"] == SEEDS
+    for key, values, verdict in [("a_mcbe5_vs_1_accuracy", ACC_GAIN, "holds"),
+                                 ("a_mcbe5_vs_1_lk_precision", LK_GAIN, "contradicted"),
+                                 ("a_mcbe20_vs_5_accuracy", BETA20_GAIN, "not shown")]:
+        entry = doc[key]
+        mean, low, high = expected_interval(values)
+        assert entry["values"] == pytest.approx(values, abs=1e-12)
+        assert entry["seeds"] == SEEDS
+        assert entry["mean"] == pytest.approx(mean, abs=1e-12)
+        assert entry["ci_low"] == pytest.approx(low, abs=1e-12)
+        assert entry["ci_high"] == pytest.approx(high, abs=1e-12)
+        assert entry["verdict"] == verdict
+        assert entry["expected"] == "> 0"
+    assert doc["a_mcbe5_vs_1_accuracy"]["paper"] == pytest.approx(0.833 - 0.819)
+    assert doc["a_mcbe5_vs_1_lk_precision"]["paper"] is None
+    assert "not given" in doc["a_mcbe5_vs_1_lk_precision"]["paper_note"]
+    assert "imbalance.json" in doc["a_mcbe20_vs_5_accuracy"]["source"]
+    assert "evaluate.json" in doc["a_mcbe5_vs_1_accuracy"]["source"]
+
+    # (b): mean over LCL and LCR of MCBE (5) minus no-balancing recall.
+    lc_gain = [((0.85 + 0.01 * i - 0.42) + (0.70 - 0.03)) / 2 for i in range(4)]
+    assert doc["b_balancing_lc_recall_gain"]["values"] == pytest.approx(lc_gain)
+    assert doc["b_balancing_lc_recall_gain"]["verdict"] == "holds"
+    reference = doc["b_balancing_lc_recall_gain"]["reference"]
+    assert reference["no_balancing_recall"]["LCR"]["mean"] == pytest.approx(0.03)
+    assert reference["paper_cs_lstm_recall"] == {"LCL": 0.598, "LCR": 0.431}
+
+    # (c): one direction holds, the other is contradicted -> the combined claim holds.
+    assert doc["c_static_us101_to_i80"]["values"] == pytest.approx(
+        [0.02 + 0.001 * i for i in range(4)])
+    assert doc["c_static_us101_to_i80"]["verdict"] == "holds"
+    assert doc["c_static_i80_to_us101"]["verdict"] == "contradicted"
+    assert doc["c_static_i80_to_us101"]["paper"] == pytest.approx(0.738 - 0.758)
+    assert doc["combined"]["c_static_features_either_direction"]["verdict"] == "holds"
+
+    # (d): the curve falls monotonically with TTLC over its non-null bins -> rho = -1.
+    spearman = doc["d_lc_probability_vs_ttlc_spearman"]
+    assert spearman["values"] == pytest.approx([-1.0] * 4)
+    assert spearman["expected"] == "< 0"
+    assert spearman["verdict"] == "holds"
+    gain = [0.5, 0.6, 0.5, 0.6]
+    mean, low, high = expected_interval(gain)
+    detection = doc["d_ensemble_detection_gain_s"]
+    assert detection["values"] == pytest.approx(gain)
+    assert (detection["mean"], detection["ci_low"], detection["ci_high"]) == pytest.approx(
+        (mean, low, high))
+    assert detection["paper"] == 0.5
+    json.dumps(doc, allow_nan=False)  # no NaN reaches the JSON file
+
+
+def test_one_seed_has_no_interval_and_shows_nothing() -> None:
+    run = claims.Run(label="only", seed=7, metrics=metric_files())
+    doc = claims.compute_claims(claims.select_runs([run]))
+    entry = doc["a_mcbe5_vs_1_accuracy"]
+    assert doc["n_seeds"] == 1
+    assert entry["values"] == pytest.approx([0.01])
+    assert entry["mean"] == pytest.approx(0.01)
+    assert entry["ci_low"] is None and entry["ci_high"] is None
+    assert entry["verdict"] == "not shown"
+    assert "one seed" in entry["note"]
+    markdown = claims.render_markdown(doc)
+    assert "| (a) MCBE β = 5 beats β = 1: accuracy | > 0 | +0.010 | +0.010 | – | not shown |" \
+        in markdown
