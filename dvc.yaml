@@ -32,6 +32,7 @@ stages:
       - download.sim.lateral_resolution_m
       - download.sim.lc_sigma
       - download.sim.lc_speed_gain
+      - download.sim.lc_speed_gain_right
       - download.sim.lc_keep_right
       - download.sim.lc_strategic
       - download.sim.lc_cooperative
@@ -364,6 +365,7 @@ stages:
       - src/laneintent/errors.py
       - src/laneintent/evaluation/summary.py
       - src/laneintent/evaluation/events.py
+      - src/laneintent/evaluation/paper.py
       - src/laneintent/evaluation/fidelity.py
       - src/laneintent/data/labels.py
       - src/laneintent/data/lanechanges.py

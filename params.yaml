@@ -23,6 +23,10 @@ download:
     lateral_resolution_m: 0.4 # sublane width (--lateral-resolution)
     lc_sigma: 0.65            # lateral wander of lane keepers (lcSigma)
     lc_speed_gain: 0.01       # SL2015 eagerness parameters (SUMO defaults give ~1 LC/vehicle)
+    # Overtaking on the right as readily as on the left (US roads have no keep-right rule; SUMO's
+    # default 0.1 is one). Fitted to the left/right balance of REFERENCE.md (US-101 ~550:350 = 1.6,
+    # I-80 ~880:200 = 4.4 left per right): 0.1 gave 2.2 and 13 (seed 0), 1.0 gives 1.8 and 5.5.
+    lc_speed_gain_right: 1.0
     lc_keep_right: 0.5        # 0.8 gave 0.25 LC/vehicle with the slower changes below (target 0.15-0.2)
     lc_strategic: 4.0
     lc_cooperative: 1.0

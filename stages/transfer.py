@@ -35,7 +35,8 @@ from laneintent.data.sources import Recording
 from laneintent.data.stats import trajectory_figures
 from laneintent.data.windows.io import WindowSet, load_window_set, read_trajectories
 from laneintent.errors import DataError
-from laneintent.evaluation.fidelity import fidelity_report, window_measures
+from laneintent.evaluation.fidelity import direction_balance, fidelity_report, window_measures
+from laneintent.evaluation.paper import LANE_CHANGE_EVENTS
 from laneintent.evaluation.plots import (
     transfer_detection_rows,
     write_fidelity_figure,
@@ -50,15 +51,16 @@ from stages._common import PARAMS_OPTION_HELP, run_stage, stage_configs
 app = typer.Typer(add_completion=False, help=__doc__)
 
 
-def simulated_lane_changes_per_vehicle(raw_site: Path) -> float:
-    """Lane changes per vehicle over the simulated recordings of one site."""
+def simulated_lane_changes(raw_site: Path) -> tuple[int, int, int]:
+    """``(left, right, vehicles)``: lane changes and vehicles over one site's recordings."""
     geometry = SiteGeometry.from_json(raw_site / "geometry.json")
-    changes = vehicles = 0
+    left = right = vehicles = 0
     for path in sorted(raw_site.glob("*.parquet")):
         figures = trajectory_figures(read_trajectories(path, geometry), geometry)
-        changes += figures["lane_changes_left"] + figures["lane_changes_right"]
+        left += figures["lane_changes_left"]
+        right += figures["lane_changes_right"]
         vehicles += figures["vehicles"]
-    return round(changes / vehicles, 4) if vehicles else 0.0
+    return left, right, vehicles
 
 
 def headline(result: dict) -> dict[str, object]:
@@ -150,14 +152,22 @@ def fidelity_of(windows: Path, raw: Path, sample: Recording, real_windows: Windo
                 preprocess: PreprocessConfig) -> tuple[dict, dict, dict]:
     """``(report, simulated measures, real measures)``: simulated US-101 against the sample."""
     simulated_windows = load_window_set([windows / f"{REFERENCE_SITE}.parquet"], None)
+    changes = {site.name: simulated_lane_changes(site) for site in sorted(raw.iterdir())
+               if (site / "geometry.json").is_file()}
+    left, right, vehicles = changes[REFERENCE_SITE]
+    real_figures = trajectory_figures(sample.table, reference_geometry())
     per_vehicle = {
-        "simulated": simulated_lane_changes_per_vehicle(raw / REFERENCE_SITE),
-        "real": trajectory_figures(sample.table, reference_geometry())[
-            "lane_changes_per_vehicle"],
+        "simulated": round((left + right) / vehicles, 4) if vehicles else 0.0,
+        "real": real_figures["lane_changes_per_vehicle"],
     }
+    direction = direction_balance(
+        {site: (n_left, n_right) for site, (n_left, n_right, _) in changes.items()},
+        {REFERENCE_SITE: (real_figures["lane_changes_left"],
+                          real_figures["lane_changes_right"])},
+        LANE_CHANGE_EVENTS)
     simulated_measures = window_measures(simulated_windows, preprocess.synthetic_ahead_m)
     real_measures = window_measures(real_windows, preprocess.synthetic_ahead_m)
-    report = fidelity_report(simulated_measures, real_measures, per_vehicle)
+    report = fidelity_report(simulated_measures, real_measures, per_vehicle, direction)
     return report, simulated_measures, real_measures
 
 

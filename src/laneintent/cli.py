@@ -104,7 +104,7 @@ def claims(
         None, "--exp-json", help="Saved `dvc exp show --json` output (default: run it here)."),
     metrics_dir: Path | None = typer.Option(
         None, "--metrics-dir", help="One subdirectory per run, each with evaluate.json, "
-        "imbalance.json, generalize.json and params.yaml."),
+        "imbalance.json, generalize.json, params.yaml and optionally transfer.json."),
     out_json: Path = typer.Option(Path("metrics/claims.json"), "--out-json",
                                   help="Where to write the claims as JSON."),
     out_md: Path = typer.Option(Path("metrics/claims.md"), "--out-md",
@@ -114,7 +114,8 @@ def claims(
 
     Reads every finished DVC experiment (run a grid with `dvc exp run --queue -S
     'base.seed=0,1,2,3,4'` and `dvc queue start`), or the run directories of
-    --metrics-dir; keeps the newest complete run of each seed.
+    --metrics-dir; keeps the newest complete run of each seed. When every kept run has
+    metrics/transfer.json, the real-road targets are judged across seeds as well.
     """
     from laneintent.artifacts import write_json, write_text
     from laneintent.experiments import claims as paper_claims
@@ -180,6 +181,10 @@ def _claims_runs_from_dir(root: Path) -> list[Run]:
             raise DataError(f"not valid YAML: {str(exc).splitlines()[0]}",
                             path=params_path) from None
         paths = {name: run_dir / f"{name}.json" for name in paper_claims.CLAIM_FILES}
+        # An optional file is read only where it exists; one that is there but broken is an
+        # error like any other.
+        paths.update({name: run_dir / f"{name}.json" for name in paper_claims.OPTIONAL_FILES
+                      if (run_dir / f"{name}.json").exists()})
         metrics = {name: _read_json_file(path) for name, path in paths.items()}
         # The evaluate file's time stands in for the run's time when two share a seed.
         stamp = datetime.fromtimestamp(paths["evaluate"].stat().st_mtime)

@@ -60,3 +60,22 @@ def test_fidelity_report_carries_lane_change_rates() -> None:
     report = fidelity_report(measures, measures, {"simulated": 0.2, "real": 0.12})
     assert report["lane_changes_per_vehicle"] == {"simulated": 0.2, "real": 0.12}
     assert report["measures"]["speed"]["wasserstein"] == 0.0
+
+
+def test_direction_balance_counts_both_sides_per_site() -> None:
+    from laneintent.evaluation.fidelity import direction_balance
+
+    balance = direction_balance({"us101": (18, 10), "i80": (30, 0)}, {"us101": (5, 8)},
+                                {"us101": {"left": 550, "right": 350}})
+    assert list(balance) == ["i80", "us101"]
+    assert balance["us101"] == {
+        "simulated": {"left": 18, "right": 10, "left_per_right": 1.8},
+        "real": {"left": 5, "right": 8, "left_per_right": 0.625},
+        "target": {"left": 550, "right": 350, "left_per_right": 1.571},
+    }
+    # No right changes: no ratio; no real sample or target for the site: no entry.
+    assert balance["i80"] == {"simulated": {"left": 30, "right": 0, "left_per_right": None}}
+    report = fidelity_report(window_measures(_windows(), 100.0),
+                             window_measures(_windows(), 100.0), {"simulated": 0.2, "real": 0.1},
+                             balance)
+    assert report["lane_change_direction"]["us101"]["real"]["right"] == 8

@@ -119,3 +119,15 @@ def test_figures_are_linked() -> None:
     at = lines.index("## Figures")
     assert lines[at + 2:at + 4] == ["- [plots/a.png](plots/a.png)",
                                     "- [plots/b.png](plots/b.png)"]
+
+
+def test_fidelity_section_tables_the_left_right_balance() -> None:
+    fidelity = {"measures": {}, "lane_changes_per_vehicle": {"simulated": 0.2, "real": 0.15},
+                "lane_change_direction": {
+                    "i80": {"simulated": {"left": 30, "right": 0, "left_per_right": None}},
+                    "us101": {"simulated": {"left": 18, "right": 10, "left_per_right": 1.8},
+                              "real": {"left": 5, "right": 8, "left_per_right": 0.625},
+                              "target": {"left": 550, "right": 350, "left_per_right": 1.571}}}}
+    lines = lines_of(fidelity=fidelity)
+    assert "| i80 | 30 / 0 (–) | – | – |" in lines
+    assert "| us101 | 18 / 10 (1.8) | 5 / 8 (0.6) | 550 / 350 (1.6) |" in lines

@@ -36,7 +36,9 @@ class SimConfig:
 
     Lane changing (SUMO's SL2015 sublane model, vType attributes): ``lateral_resolution_m``
     (``--lateral-resolution``), ``lc_sigma`` (``lcSigma``: lateral wander of lane keepers),
-    ``lc_speed_gain``, ``lc_keep_right``, ``lc_strategic``, ``lc_cooperative``,
+    ``lc_speed_gain``, ``lc_speed_gain_right`` (``lcSpeedGainRight``: 1 = passing on the right
+    as readily as on the left, as US traffic law allows; SUMO's 0.1 is a keep-right rule),
+    ``lc_keep_right``, ``lc_strategic``, ``lc_cooperative``,
     ``lc_sublane``, ``lc_assertive``, ``lc_impatience``, ``lc_lane_discipline``,
     ``lc_accel_lat_m_s2`` (``lcAccelLat``) and ``max_speed_lat_m_s`` (``maxSpeedLat``; with
     the lateral acceleration bound it makes a change an S-shaped move, nearly straight until
@@ -74,6 +76,7 @@ class SimConfig:
     lateral_resolution_m: float = field(default=0.4, metadata=limits(gt=0, max=3.7))
     lc_sigma: float = field(default=0.65, metadata=limits(min=0, max=1))
     lc_speed_gain: float = field(default=0.01, metadata=limits(min=0))
+    lc_speed_gain_right: float = field(default=1.0, metadata=limits(min=0))
     lc_keep_right: float = field(default=0.5, metadata=limits(min=0))
     lc_strategic: float = field(default=4.0, metadata=limits(min=0))
     lc_cooperative: float = field(default=1.0, metadata=limits(min=0, max=1))

@@ -19,6 +19,11 @@ here is a gap in what the model learns from:
     Δx to a real preceding vehicle (m; synthetic ones excluded).
 ``lane_changes_per_vehicle``
     From the trajectory tables: events per vehicle (a single number per side).
+``lane_change_direction``
+    Per site, left and right lane-change events and left changes per right change: simulated,
+    the real sample (US-101 only) and the paper-derived target
+    (:data:`laneintent.evaluation.paper.LANE_CHANGE_EVENTS`). The classifier's LCR recall
+    depends on it: a simulation short of right changes trains a model that rarely says LCR.
 
 :func:`compare` gives both sides' quantiles, the ratio of medians and 90th percentiles, the
 Wasserstein-1 distance (in the measure's unit) and the two-sample Kolmogorov-Smirnov statistic.
@@ -111,11 +116,42 @@ def compare(simulated: Mapping[str, np.ndarray], real: Mapping[str, np.ndarray]
     return result
 
 
+def _events(left: int, right: int) -> dict[str, object]:
+    return {"left": int(left), "right": int(right),
+            "left_per_right": round(left / right, 3) if right else None}
+
+
+def direction_balance(simulated: Mapping[str, tuple[int, int]],
+                      real: Mapping[str, tuple[int, int]],
+                      targets: Mapping[str, Mapping[str, int]]) -> dict[str, dict[str, object]]:
+    """Left/right lane-change events per simulated site: ``simulated``, ``real`` (sites the
+    real sample covers) and ``target``, each ``{"left", "right", "left_per_right"}``
+    (``None`` without right changes).
+
+    ``simulated`` and ``real`` map a site to ``(left events, right events)``; ``targets`` a
+    site to ``{"left": n, "right": n}`` (sites without a target get none).
+    """
+    balance: dict[str, dict[str, object]] = {}
+    for site in sorted(simulated):
+        entry = {"simulated": _events(*simulated[site])}
+        if site in real:
+            entry["real"] = _events(*real[site])
+        if site in targets:
+            entry["target"] = _events(targets[site]["left"], targets[site]["right"])
+        balance[site] = entry
+    return balance
+
+
 def fidelity_report(simulated: Mapping[str, np.ndarray], real: Mapping[str, np.ndarray],
-                    lane_changes_per_vehicle: Mapping[str, float]) -> dict[str, object]:
+                    lane_changes_per_vehicle: Mapping[str, float],
+                    lane_change_direction: Mapping[str, object] | None = None,
+                    ) -> dict[str, object]:
     """``metrics/fidelity.json`` from both sides' :func:`window_measures`: every measure
-    compared, plus lane changes per vehicle."""
-    return {
+    compared, plus lane changes per vehicle and (given) :func:`direction_balance`."""
+    report: dict[str, object] = {
         "measures": compare(simulated, real),
         "lane_changes_per_vehicle": dict(lane_changes_per_vehicle),
     }
+    if lane_change_direction is not None:
+        report["lane_change_direction"] = dict(lane_change_direction)
+    return report

@@ -13,6 +13,14 @@ DISTRIBUTION = {
 }
 """Table "Distribution of maneuvers": window counts per class."""
 
+LANE_CHANGE_EVENTS = {
+    "us101": {"left": 550, "right": 350},
+    "i80": {"left": 880, "right": 200},
+}
+"""Lane-change events per site in NGSIM's 45 minutes, *derived* (not published): the window
+counts of :data:`DISTRIBUTION` at up to ~55 windows per event (REFERENCE.md "Calibration
+targets"). Left changes dominate on I-80 (on-ramp traffic moving left)."""
+
 ADOPTED_BY_MEMBERS = {
     1: {"precision": 0.904, "recall": 0.982, "f1": 0.941, "accuracy": 0.819},
     2: {"precision": 0.907, "recall": 0.986, "f1": 0.945, "accuracy": 0.827},

@@ -14,6 +14,7 @@ import csv
 import io
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -98,6 +99,17 @@ def write_figures(result: dict, out_dir: Path, title: str) -> list[Path]:
     import matplotlib.pyplot as plt
 
     paths = []
+    for draw, name in ((_members_figure, "metrics_vs_members.png"),
+                       (_detection_figure, "lc_probability_vs_ttlc.png"),
+                       (_confusion_figure, "confusion.png"),
+                       (_reliability_figure, "reliability.png")):
+        paths.append(out_dir / name)
+        _save(draw(plt, result, title), paths[-1])
+    return paths
+
+
+def _members_figure(plt: Any, result: dict, title: str) -> Any:
+    """Precision and recall per class (and accuracy) against the number of members."""
     rows = by_members_rows(result)
     k = [r["n_members"] for r in rows]
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
@@ -110,9 +122,11 @@ def write_figures(result: dict, out_dir: Path, title: str) -> list[Path]:
         ax.grid(alpha=0.3)
     axes[0].legend()
     fig.suptitle(f"Multiclass classification performance ({title})")
-    paths.append(out_dir / "metrics_vs_members.png")
-    _save(fig, paths[-1])
+    return fig
 
+
+def _detection_figure(plt: Any, result: dict, title: str) -> Any:
+    """Mean ± std of the true LC class's probability against TTLC, member and ensemble."""
     detection = result["detection"]
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
     labels = {"member": f"single base learner (#{detection['member_index']})",
@@ -132,9 +146,11 @@ def write_figures(result: dict, out_dir: Path, title: str) -> list[Path]:
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("P(true lane change)")
     fig.suptitle(f"Mean and std of predicted lane-change probability ({title})")
-    paths.append(out_dir / "lc_probability_vs_ttlc.png")
-    _save(fig, paths[-1])
+    return fig
 
+
+def _confusion_figure(plt: Any, result: dict, title: str) -> Any:
+    """The confusion matrix, counts and row-normalised shares."""
     matrix = np.asarray(result["confusion"], dtype=float)
     fig, ax = plt.subplots(figsize=(4, 3.6))
     norm = matrix / np.maximum(matrix.sum(axis=1, keepdims=True), 1)
@@ -148,9 +164,11 @@ def write_figures(result: dict, out_dir: Path, title: str) -> list[Path]:
     ax.set_xlabel("predicted")
     ax.set_ylabel("actual")
     ax.set_title(f"Confusion ({title})")
-    paths.append(out_dir / "confusion.png")
-    _save(fig, paths[-1])
+    return fig
 
+
+def _reliability_figure(plt: Any, result: dict, title: str) -> Any:
+    """Reliability diagrams of the member and the ensemble."""
     fig, ax = plt.subplots(figsize=(4, 3.6))
     for who in ("member", "ensemble"):
         diagram = result["calibration"][who]["reliability"]
@@ -162,9 +180,7 @@ def write_figures(result: dict, out_dir: Path, title: str) -> list[Path]:
     ax.set_ylabel("accuracy")
     ax.legend()
     ax.set_title("Reliability")
-    paths.append(out_dir / "reliability.png")
-    _save(fig, paths[-1])
-    return paths
+    return fig
 
 
 def write_fidelity_figure(sim: Mapping[str, np.ndarray], ref: Mapping[str, np.ndarray],

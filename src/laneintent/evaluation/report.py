@@ -189,7 +189,22 @@ def _fidelity(fidelity: Mapping[str, Any]) -> list[str]:
     per_vehicle = fidelity.get("lane_changes_per_vehicle", {})
     lines += ["", "Lane changes per vehicle: simulated "
               f"{_f(per_vehicle.get('simulated'))}, real {_f(per_vehicle.get('real'))}.", ""]
+    direction = fidelity.get("lane_change_direction")
+    if direction:
+        lines += ["Left/right lane-change events (left per right):", "",
+                  "| site | simulated | real sample | target (paper-derived) |", "|---" * 4 + "|"]
+        for site, entry in direction.items():
+            cells = [_events_cell(entry.get(side)) for side in ("simulated", "real", "target")]
+            lines.append(f"| {site} | " + " | ".join(cells) + " |")
+        lines.append("")
     return lines
+
+
+def _events_cell(events: Mapping[str, Any] | None) -> str:
+    if not events:
+        return "–"
+    ratio = events["left_per_right"]
+    return f"{events['left']} / {events['right']} ({'–' if ratio is None else f'{ratio:.1f}'})"
 
 
 def build_report(

@@ -226,6 +226,8 @@ def train_model(
     TrainingHistory
         Per-epoch losses; the model holds the weights of ``history.best_epoch``.
     """
+    # Kept as one function (~70 lines): the seeded RNG scope, the optimizer and the
+    # early-stopping state span the whole epoch loop; split up they would be passed around.
     device = resolve_device(config.device)
     history = TrainingHistory(device=str(device))
     started = time.perf_counter()

@@ -114,6 +114,7 @@ def lane_change_attributes(config: SimConfig) -> dict[str, float]:
     return {
         "lcSigma": config.lc_sigma,
         "lcSpeedGain": config.lc_speed_gain,
+        "lcSpeedGainRight": config.lc_speed_gain_right,
         "lcKeepRight": config.lc_keep_right,
         "lcStrategic": config.lc_strategic,
         "lcCooperative": config.lc_cooperative,

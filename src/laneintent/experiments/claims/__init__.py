@@ -7,6 +7,13 @@ the 95 % t interval of the mean across seeds lies entirely on the side the paper
 is **contradicted** when it lies entirely on the other side, and is **not shown** otherwise
 (including when only one seed is available: no interval can be formed).
 
+The real-road figures of ``metrics/transfer.json`` (the trained models scored on a real NGSIM
+US-101 sample) are judged the same way against the project's targets (issue 9,
+:data:`REAL_ROAD_TARGETS`): a measure **meets** its target when the whole interval is on the
+target's side, **misses** it when the interval is entirely on the other side, and is **not
+shown** otherwise. The transfer file is optional (:data:`OPTIONAL_FILES`): the document has a
+``real_road`` section only when every selected run has it, else a note names the seeds without.
+
 Runs come from ``dvc exp show --json`` (:func:`runs_from_exp_show`) or from plain metric files
 (:func:`run_from_files`); :func:`select_runs` keeps the complete ones, one per seed,
 :func:`compute_claims` builds the ``metrics/claims.json`` document and :func:`render_markdown`
@@ -19,8 +26,9 @@ from each experiment's Git commit, is documented in
 
 The code is split by step: :mod:`~laneintent.experiments.claims.runs` (a run's numbers, which
 runs count), :mod:`~laneintent.experiments.claims.exp_show` (the DVC listing),
-:mod:`~laneintent.experiments.claims.stats` (t interval, verdict),
-:mod:`~laneintent.experiments.claims.verdicts` (the claims and the JSON document) and
+:mod:`~laneintent.experiments.claims.stats` (t interval, verdicts),
+:mod:`~laneintent.experiments.claims.verdicts` (the claims, the real-road targets and the JSON
+document) and
 :mod:`~laneintent.experiments.claims.markdown` (the table); everything is imported from here.
 """
 
@@ -31,7 +39,10 @@ from laneintent.experiments.claims.runs import (
     DEFAULT_METRIC_PATHS,
     DIRECTIONS,
     LC_CLASSES,
+    OPTIONAL_FILES,
+    REAL_ROAD_KEYS,
     ClaimInputError,
+    RealRoad,
     Run,
     RunInputs,
     Selection,
@@ -41,25 +52,35 @@ from laneintent.experiments.claims.runs import (
     select_runs,
 )
 from laneintent.experiments.claims.stats import (
+    AT_LEAST,
+    AT_MOST,
     CONTRADICTED,
     HOLDS,
     LEVEL,
+    MEETS,
+    MISSES,
     NEGATIVE,
     NOT_SHOWN,
     POSITIVE,
     spearman_ttlc,
     t_interval,
+    target_verdict,
     verdict,
 )
 from laneintent.experiments.claims.verdicts import (
     CLAIMS,
     COMBINED_C,
     CS_LSTM_RECALL,
+    REAL_ROAD_TARGETS,
     ClaimSpec,
+    RealRoadTarget,
     compute_claims,
+    real_road_section,
 )
 
 __all__ = [
+    "AT_LEAST",
+    "AT_MOST",
     "CLAIMS",
     "CLAIM_FILES",
     "COMBINED_C",
@@ -70,16 +91,24 @@ __all__ = [
     "HOLDS",
     "LC_CLASSES",
     "LEVEL",
+    "MEETS",
+    "MISSES",
     "NEGATIVE",
     "NOT_SHOWN",
+    "OPTIONAL_FILES",
     "POSITIVE",
+    "REAL_ROAD_KEYS",
+    "REAL_ROAD_TARGETS",
     "ClaimInputError",
     "ClaimSpec",
+    "RealRoad",
+    "RealRoadTarget",
     "Run",
     "RunInputs",
     "Selection",
     "compute_claims",
     "extract_inputs",
+    "real_road_section",
     "render_markdown",
     "run_from_files",
     "runs_from_exp_show",
@@ -87,5 +116,6 @@ __all__ = [
     "select_runs",
     "spearman_ttlc",
     "t_interval",
+    "target_verdict",
     "verdict",
 ]

@@ -9,6 +9,12 @@ states ``{"rev", "name", "data", "error", "experiments"}``; ``data`` holds ``"ti
 strings of a metrics file (``dvc/repo/metrics/show.py:_extract_metrics``): lists such as
 ``by_members`` and the detection curves are dropped, so the full files must be read from the
 experiment's Git commit (:meth:`Run.with_metrics`).
+
+An optional file (:data:`OPTIONAL_FILES`, ``metrics/transfer.json``) that DVC does not list,
+or lists with a ``FileNotFoundError`` (a declared metric the run never wrote), is left out of
+the run altogether; listed with another error it is kept as unavailable (``None``), which makes
+the run incomplete unless its full file is read. Its figures are all scalars, so what DVC shows
+of it suffices, but it takes the same way as the other files (full read from Git when possible).
 """
 
 from __future__ import annotations
@@ -20,6 +26,7 @@ from typing import Any
 from laneintent.experiments.claims.runs import (
     CLAIM_FILES,
     DEFAULT_METRIC_PATHS,
+    OPTIONAL_FILES,
     ClaimInputError,
     Run,
     seed_from_params,
@@ -40,7 +47,8 @@ def _parse_timestamp(value: Any) -> datetime | None:
     return stamp.astimezone().replace(tzinfo=None) if stamp.tzinfo else stamp
 
 
-def _metric_entry(metrics: Mapping[str, Any], name: str) -> tuple[str, Any]:
+def _metric_entry(metrics: Mapping[str, Any], name: str) -> tuple[str, Any, bool]:
+    """``(path, data or None, whether the run has the file)`` of file ``name``."""
     default = DEFAULT_METRIC_PATHS[name]
     candidates = [key for key in metrics if isinstance(key, str)
                   and key.replace("\\", "/") == default]
@@ -49,11 +57,13 @@ def _metric_entry(metrics: Mapping[str, Any], name: str) -> tuple[str, Any]:
     candidates = candidates or [key for key in metrics if isinstance(key, str)
                                 and key.replace("\\", "/").endswith("/" + default)]
     if not candidates:
-        return default, None
+        return default, None, False
     key = candidates[0]
     entry = metrics[key]
     data = entry.get("data") if isinstance(entry, Mapping) else None
-    return key, data
+    error = entry.get("error") if isinstance(entry, Mapping) else None
+    missing = isinstance(error, Mapping) and error.get("type") == "FileNotFoundError"
+    return key, data, not (data is None and missing)
 
 
 def _state_to_run(state: Any, label: str, notes: list[str]) -> Run | None:
@@ -79,7 +89,12 @@ def _state_to_run(state: Any, label: str, notes: list[str]) -> Run | None:
     metrics_all = data.get("metrics") or {}
     metrics, paths = {}, {}
     for name in CLAIM_FILES:
-        paths[name], metrics[name] = _metric_entry(metrics_all, name)
+        paths[name], metrics[name], _ = _metric_entry(metrics_all, name)
+    for name in OPTIONAL_FILES:
+        path, file_data, present = _metric_entry(metrics_all, name)
+        # Left out of paths as well, so that no full read from Git is tried (and noted).
+        if present:
+            paths[name], metrics[name] = path, file_data
     rev = str(state.get("rev"))
     return Run(label=label, seed=seed, metrics=metrics, paths=paths, rev=rev,
                timestamp=_parse_timestamp(data.get("timestamp")))

@@ -1,4 +1,8 @@
-"""``metrics/claims.md``: the claims table of a ``metrics/claims.json`` document."""
+"""``metrics/claims.md``: the claims table of a ``metrics/claims.json`` document.
+
+Its sections: the claims table, what each claim measures, the real-road targets (when the
+document has ``real_road``) and the notes.
+"""
 
 from __future__ import annotations
 
@@ -6,8 +10,10 @@ from collections.abc import Mapping
 from typing import Any
 
 from laneintent.experiments.claims.runs import LC_CLASSES
-from laneintent.experiments.claims.stats import LEVEL
-from laneintent.experiments.claims.verdicts import CLAIMS
+from laneintent.experiments.claims.stats import AT_LEAST, AT_MOST, LEVEL
+from laneintent.experiments.claims.verdicts import CLAIMS, REAL_ROAD_TARGETS
+
+_COMPARISON_SIGNS = {AT_LEAST: "≥", AT_MOST: "≤"}
 
 
 def _fmt(value: float | None, unit: str) -> str:
@@ -18,6 +24,47 @@ def _fmt(value: float | None, unit: str) -> str:
     if unit == "correlation":
         return f"{value:+.2f}"
     return f"{value:+.3f}"
+
+
+def _fmt_level(value: float | None, unit: str) -> str:
+    # Real-road figures are levels, not differences: no forced sign.
+    if value is None:
+        return "–"
+    return f"{value:.2f} s" if unit == "s" else f"{value:.3f}"
+
+
+def _real_road_lines(section: Mapping[str, Any], level: int) -> list[str]:
+    """The real-road section: one table row per target, then the simulated accuracy."""
+    lines = [
+        "", "## Real roads (metrics/transfer.json): the issue-9 targets across seeds", "",
+        f"Each value is one seed's figure on the real NGSIM US-101 sample; the interval is the "
+        f"{level} % t interval of the mean across seeds. **meets**: the interval lies on the "
+        "target's side; **misses**: entirely on the other side; **not shown**: it contains the "
+        "target (or one seed).", "",
+        f"| measure | target | per-seed values | mean | {level} % CI | verdict |",
+        "|---|---|---|---|---|---|",
+    ]
+    measures = section["measures"]
+    keys = [spec.key for spec in REAL_ROAD_TARGETS if spec.key in measures]
+    for key in keys:
+        entry = measures[key]
+        unit = entry["unit"]
+        target = (f"{_COMPARISON_SIGNS[entry['comparison']]} "
+                  f"{entry['target']:g}{' s' if unit == 's' else ''}")
+        values = ", ".join(_fmt_level(v, unit) for v in entry["values"])
+        ci = ("–" if entry["ci_low"] is None
+              else f"[{_fmt_level(entry['ci_low'], unit)}, {_fmt_level(entry['ci_high'], unit)}]")
+        lines.append(f"| {entry['title']} | {target} | {values} | "
+                     f"{_fmt_level(entry['mean'], unit)} | {ci} | {entry['verdict']} |")
+    simulated = ", ".join(_fmt_level(v, "accuracy") for v in section["simulated_accuracy"])
+    lines += ["", f"Simulated test accuracy per seed: {simulated}.", ""]
+    for key in keys:
+        entry = measures[key]
+        text = f"- **{entry['title']}** — {entry['source']}."
+        if entry.get("note"):
+            text += f" Note: {entry['note']}."
+        lines.append(text)
+    return lines
 
 
 def render_markdown(document: Mapping[str, Any]) -> str:
@@ -67,6 +114,8 @@ def render_markdown(document: Mapping[str, Any]) -> str:
         lines.append("- Recall without balancing, mean across seeds: " + "; ".join(parts) + ".")
     for combined in document.get("combined", {}).values():
         lines.append(f"- **(c) combined**: {combined['rule']} → {combined['verdict']}.")
+    if document.get("real_road"):
+        lines += _real_road_lines(document["real_road"], level)
     if document.get("notes"):
         lines += ["", "## Notes", ""]
         lines += [f"- {note}" for note in document["notes"]]

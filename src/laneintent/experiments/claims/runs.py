@@ -1,9 +1,10 @@
 """One pipeline run's metrics, the numbers the claims take from them, and the runs kept.
 
-A :class:`Run` holds the parsed metric files of one run (:data:`CLAIM_FILES`);
-:func:`extract_inputs` takes the claims' numbers out of them (:class:`RunInputs`), naming the
-file and key of anything missing; :func:`select_runs` keeps the complete runs, the newest one
-per seed.
+A :class:`Run` holds the parsed metric files of one run (:data:`CLAIM_FILES`, and
+:data:`OPTIONAL_FILES` where the run has them); :func:`extract_inputs` takes the claims' numbers
+out of them (:class:`RunInputs`, with the real-road figures of ``metrics/transfer.json`` as
+:class:`RealRoad` or ``None``), naming the file and key of anything missing or malformed;
+:func:`select_runs` keeps the complete runs, the newest one per seed.
 """
 
 from __future__ import annotations
@@ -19,7 +20,27 @@ from laneintent.errors import DataError
 CLAIM_FILES = ("evaluate", "imbalance", "generalize")
 """Metric files a run needs, by short name (``metrics/<name>.json`` in the pipeline)."""
 
-DEFAULT_METRIC_PATHS = {name: f"metrics/{name}.json" for name in CLAIM_FILES}
+OPTIONAL_FILES = ("transfer",)
+"""Metric files a run may lack: without them the claims stand, only the real-road part is left
+out. One that is present but unreadable or lacks a key is an error, as for :data:`CLAIM_FILES`."""
+
+DEFAULT_METRIC_PATHS = {name: f"metrics/{name}.json" for name in (*CLAIM_FILES, *OPTIONAL_FILES)}
+
+REAL_ROAD_KEYS: Mapping[str, tuple[str, ...]] = {
+    "balanced_accuracy": ("summary", "real", "balanced_accuracy"),
+    "adopted_f1": ("summary", "real", "adopted_f1"),
+    "lcr_recall": ("summary", "real", "lcr_recall"),
+    "flagged_ttlc_ge_1s": ("summary", "real", "flagged_ttlc_ge_1s"),
+    "median_lead_s": ("summary", "real", "median_lead_s"),
+    "accuracy_gap": ("summary", "accuracy_gap"),
+    "simulated_accuracy": ("summary", "simulated_accuracy"),
+}
+"""Where in ``metrics/transfer.json`` each :class:`RealRoad` field is (the transfer stage's
+``summary`` block: scalars only, so ``dvc exp show`` holds them too)."""
+
+# The event measures are null when no lane change of the sample qualifies (no median of an
+# empty set): a valid file, the seed just has no value.
+_NULLABLE_REAL_ROAD = frozenset({"flagged_ttlc_ge_1s", "median_lead_s"})
 
 DIRECTIONS = ("us101_to_i80", "i80_to_us101")
 LC_CLASSES = ("LCL", "LCR")
@@ -41,7 +62,10 @@ class Run:
     seed
         Its ``base.seed`` parameter.
     metrics
-        Parsed JSON per name in :data:`CLAIM_FILES`; ``None`` where unavailable.
+        Parsed JSON per name in :data:`CLAIM_FILES` and :data:`OPTIONAL_FILES`; ``None`` where
+        unavailable (missing or unreadable), which an optional file may express by having no
+        key at all: a run without ``"transfer"`` simply has no real-road figures, one with
+        ``"transfer": None`` is incomplete.
     paths
         Where each file lives: repository-relative for DVC runs, a file path otherwise.
     rev
@@ -73,8 +97,29 @@ class Run:
 
 
 @dataclass(frozen=True)
+class RealRoad:
+    """A run's models scored on the real NGSIM US-101 sample (``metrics/transfer.json``).
+
+    Fields are named as in the file's ``summary`` block (see :data:`REAL_ROAD_KEYS`);
+    ``accuracy_gap`` is ``simulated_accuracy`` minus ``balanced_accuracy``. The two event
+    measures are ``None`` when no lane change of the sample qualified.
+    """
+
+    balanced_accuracy: float
+    adopted_f1: float
+    lcr_recall: float
+    flagged_ttlc_ge_1s: float | None
+    median_lead_s: float | None
+    accuracy_gap: float
+    simulated_accuracy: float
+
+
+@dataclass(frozen=True)
 class RunInputs:
-    """The numbers of one run that the claims use (see :func:`extract_inputs`)."""
+    """The numbers of one run that the claims use (see :func:`extract_inputs`).
+
+    ``real_road`` is ``None`` when the run has no ``metrics/transfer.json``.
+    """
 
     accuracy_k1: float
     accuracy_k5: float
@@ -90,6 +135,7 @@ class RunInputs:
     ensemble_earliest_s: float
     member_earliest_s: float
     n_members: int
+    real_road: RealRoad | None = None
 
 
 @dataclass(frozen=True)
@@ -169,21 +215,35 @@ def _curve(evaluate: Any, where: str) -> tuple[tuple[float | None, ...], tuple[f
     return columns[0], columns[1]
 
 
+def _metric_file(run: Run, name: str) -> Mapping[str, Any]:
+    data = run.metrics.get(name)
+    if not isinstance(data, Mapping):
+        raise ClaimInputError("metrics not available (file missing or unreadable)"
+                              if data is None else "not a JSON object", path=run.where(name))
+    return data
+
+
+def _real_road(run: Run) -> RealRoad | None:
+    if "transfer" not in run.metrics:
+        return None
+    transfer, where = _metric_file(run, "transfer"), run.where("transfer")
+    values = {}
+    for field_name, keys in REAL_ROAD_KEYS.items():
+        values[field_name] = _as_number(_at(transfer, keys, where), _trail(keys), where,
+                                        allow_none=field_name in _NULLABLE_REAL_ROAD)
+    return RealRoad(**values)
+
+
 def extract_inputs(run: Run) -> RunInputs:
-    """The numbers the claims need from a run's three metric files.
+    """The numbers the claims need from a run's three metric files (and ``transfer``, if any).
 
     Raises
     ------
     ClaimInputError
-        A file is missing or lacks a key; the message names the file (and run) and the key.
+        A file is missing (an optional one: present but unreadable) or lacks a key; the
+        message names the file (and run) and the key.
     """
-    files = {}
-    for name in CLAIM_FILES:
-        data = run.metrics.get(name)
-        if not isinstance(data, Mapping):
-            raise ClaimInputError("metrics not available (file missing or unreadable)"
-                                  if data is None else "not a JSON object", path=run.where(name))
-        files[name] = data
+    files = {name: _metric_file(run, name) for name in CLAIM_FILES}
     evaluate, imbalance, generalize = (files[name] for name in CLAIM_FILES)
     w_eval, w_imb, w_gen = (run.where(name) for name in CLAIM_FILES)
 
@@ -215,6 +275,7 @@ def extract_inputs(run: Run) -> RunInputs:
         member_earliest_s=_number(evaluate, ["detection", "member", "earliest_detection_s"],
                                   w_eval),
         n_members=int(n_members),
+        real_road=_real_road(run),
     )
 
 

@@ -1,4 +1,9 @@
-"""The statistics of a claim across seeds: a t interval of the mean and the verdict it gives."""
+"""The statistics of a claim across seeds: a t interval of the mean and the verdict it gives.
+
+:func:`verdict` judges a claim against 0 (holds / contradicted / not shown);
+:func:`target_verdict` judges a real-road measure against its target (meets / misses / not
+shown).
+"""
 
 from __future__ import annotations
 
@@ -12,6 +17,9 @@ LEVEL = 0.95
 
 HOLDS, NOT_SHOWN, CONTRADICTED = "holds", "not shown", "contradicted"
 POSITIVE, NEGATIVE = "> 0", "< 0"
+
+MEETS, MISSES = "meets", "misses"
+AT_LEAST, AT_MOST = ">=", "<="
 
 
 def t_interval(values: Sequence[float | None], level: float = LEVEL
@@ -42,6 +50,20 @@ def verdict(low: float | None, high: float | None, expected: str) -> str:
     if expected == NEGATIVE:
         return HOLDS if high < 0 else CONTRADICTED if low > 0 else NOT_SHOWN
     raise ValueError(f"expected must be {POSITIVE!r} or {NEGATIVE!r}, not {expected!r}")
+
+
+def target_verdict(low: float | None, high: float | None, target: float,
+                   comparison: str) -> str:
+    """``meets`` when the whole interval is on the target's side (the target itself included),
+    ``misses`` when it is entirely on the other side, else ``not shown`` (also without an
+    interval)."""
+    if low is None or high is None:
+        return NOT_SHOWN
+    if comparison == AT_LEAST:
+        return MEETS if low >= target else MISSES if high < target else NOT_SHOWN
+    if comparison == AT_MOST:
+        return MEETS if high <= target else MISSES if low > target else NOT_SHOWN
+    raise ValueError(f"comparison must be {AT_LEAST!r} or {AT_MOST!r}, not {comparison!r}")
 
 
 def spearman_ttlc(ttlc_s: Sequence[float | None], mean: Sequence[float | None]) -> float | None:

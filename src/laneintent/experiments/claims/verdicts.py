@@ -1,6 +1,8 @@
 """The paper's claims: how each run's value is computed, what the paper says, the verdicts.
 
-:data:`CLAIMS` lists the (sub-)claims; :func:`compute_claims` builds the
+:data:`CLAIMS` lists the (sub-)claims; :data:`REAL_ROAD_TARGETS` the project's real-road
+targets (issue 9) for the figures of ``metrics/transfer.json``, which one seed cannot judge
+(the training-seed spread of the real accuracy is about 0.1); :func:`compute_claims` builds the
 ``metrics/claims.json`` document from the selected runs.
 """
 
@@ -13,8 +15,17 @@ from typing import Any
 import numpy as np
 
 from laneintent.evaluation import paper
-from laneintent.experiments.claims.runs import DIRECTIONS, LC_CLASSES, RunInputs, Selection
+from laneintent.experiments.claims.runs import (
+    DEFAULT_METRIC_PATHS,
+    DIRECTIONS,
+    LC_CLASSES,
+    REAL_ROAD_KEYS,
+    RunInputs,
+    Selection,
+)
 from laneintent.experiments.claims.stats import (
+    AT_LEAST,
+    AT_MOST,
     CONTRADICTED,
     HOLDS,
     LEVEL,
@@ -23,6 +34,7 @@ from laneintent.experiments.claims.stats import (
     POSITIVE,
     spearman_ttlc,
     t_interval,
+    target_verdict,
     verdict,
 )
 
@@ -152,6 +164,50 @@ CLAIMS: tuple[ClaimSpec, ...] = (
 COMBINED_C = "c_static_features_either_direction"
 
 
+@dataclass(frozen=True)
+class RealRoadTarget:
+    """One real-road target: a :class:`~laneintent.experiments.claims.runs.RealRoad` field
+    (``key``) that should be ``comparison`` (``">="`` / ``"<="``) ``target``."""
+
+    key: str
+    title: str
+    unit: str
+    comparison: str
+    target: float
+    source: str
+
+
+def _transfer_source(key: str, what: str) -> str:
+    return f"{DEFAULT_METRIC_PATHS['transfer']} {'.'.join(REAL_ROAD_KEYS[key])}: {what}"
+
+
+REAL_ROAD_TARGETS: tuple[RealRoadTarget, ...] = (
+    RealRoadTarget("balanced_accuracy", "real balanced accuracy", "accuracy", AT_LEAST, 0.82,
+                   _transfer_source("balanced_accuracy", "multiclass accuracy on the "
+                                    "class-balanced subset of the real sample")),
+    RealRoadTarget("adopted_f1", "adopted F1", "f1", AT_LEAST, 0.88,
+                   _transfer_source("adopted_f1", "the adopted (lane change or not) F1 on "
+                                    "the balanced real subset")),
+    RealRoadTarget("lcr_recall", "LCR recall", "recall", AT_LEAST, 0.7,
+                   _transfer_source("lcr_recall", "multiclass LCR recall on the balanced "
+                                    "real subset")),
+    RealRoadTarget("flagged_ttlc_ge_1s", "lane changes flagged at TTLC ≥ 1 s", "share",
+                   AT_LEAST, 0.7,
+                   _transfer_source("flagged_ttlc_ge_1s", "share of the real lane changes "
+                                    "observed at TTLC ≥ 1 s first flagged at or before it")),
+    RealRoadTarget("median_lead_s", "median lead", "s", AT_LEAST, 1.5,
+                   _transfer_source("median_lead_s", "median over the real lane changes of "
+                                    "the continuous lead, the TTLC from which the correct side "
+                                    "stays predicted until the crossing")),
+    RealRoadTarget("accuracy_gap", "simulated − real accuracy", "accuracy", AT_MOST, 0.05,
+                   _transfer_source("accuracy_gap", "simulated test accuracy minus the real "
+                                    "balanced accuracy")),
+)
+"""The project's real-road targets (issue 9), judged across seeds."""
+
+REAL_ROAD_SOURCE = "issue 9: the project's real-road targets"
+
+
 def _stats(values: Sequence[float | None]) -> dict[str, Any]:
     mean, low, high = t_interval(values)
     return {"values": list(values), "mean": mean, "ci_low": low, "ci_high": high}
@@ -179,14 +235,56 @@ def _claim_entry(spec: ClaimSpec, seeds: list[int], inputs: list[RunInputs]) -> 
     return entry
 
 
+def _real_road_entry(spec: RealRoadTarget, seeds: list[int],
+                     inputs: list[RunInputs]) -> dict[str, Any]:
+    values = [getattr(x.real_road, spec.key) for x in inputs]
+    entry: dict[str, Any] = {"title": spec.title, "unit": spec.unit, **_stats(values),
+                             "target": spec.target, "comparison": spec.comparison,
+                             "source": spec.source}
+    entry["verdict"] = target_verdict(entry["ci_low"], entry["ci_high"], spec.target,
+                                      spec.comparison)
+    missing = [s for s, v in zip(seeds, values, strict=True) if v is None]
+    notes = []
+    if missing:
+        notes.append(f"no value for seed(s) {', '.join(map(str, missing))} (no lane change of "
+                     "the sample qualified)")
+    if len(values) - len(missing) < 2:
+        notes.append("fewer than two seeds with a value: no interval, so not shown")
+    entry["note"] = "; ".join(notes) or None
+    return entry
+
+
+def real_road_section(selection: Selection) -> tuple[dict[str, Any] | None, str | None]:
+    """``(document["real_road"], None)``, or ``(None, note)`` when a seed has no transfer file.
+
+    The section holds ``seeds``, ``level``, ``source``, ``simulated_accuracy`` (per seed) and
+    ``measures``: per :data:`REAL_ROAD_TARGETS` key ``values``, ``mean``, ``ci_low``,
+    ``ci_high``, ``target``, ``comparison``, ``verdict`` (``meets`` / ``misses`` /
+    ``not shown``), with ``title``, ``unit``, ``source`` and ``note``.
+    """
+    seeds, inputs = selection.seeds, selection.inputs
+    lacking = [s for s, x in zip(seeds, inputs, strict=True) if x.real_road is None]
+    if lacking:
+        return None, (f"real-road targets left out: seed(s) {', '.join(map(str, lacking))} "
+                      f"have no {DEFAULT_METRIC_PATHS['transfer']}")
+    return {
+        "seeds": seeds, "level": LEVEL, "source": REAL_ROAD_SOURCE,
+        "simulated_accuracy": [x.real_road.simulated_accuracy for x in inputs],
+        "measures": {spec.key: _real_road_entry(spec, seeds, inputs)
+                     for spec in REAL_ROAD_TARGETS},
+    }, None
+
+
 def compute_claims(selection: Selection) -> dict[str, Any]:
     """The ``metrics/claims.json`` document: one entry per (sub-)claim plus ``n_seeds``.
 
     Each entry holds ``values`` (seed order), ``seeds``, ``mean``, ``ci_low``, ``ci_high``
     (``None`` with one seed), ``verdict``, ``expected`` (``"> 0"`` / ``"< 0"``), ``source``,
     ``paper`` (the paper's figure for the same quantity, or ``None``) and ``paper_note``.
-    Top level also holds ``seeds``, ``runs`` (which run gave each seed), ``notes`` and
-    ``combined`` (claim (c)'s verdict over both directions).
+    Top level also holds ``seeds``, ``runs`` (which run gave each seed), ``notes``,
+    ``combined`` (claim (c)'s verdict over both directions) and, when every run has
+    ``metrics/transfer.json``, ``real_road`` (see :func:`real_road_section`; otherwise a note
+    names the seeds without it).
     """
     seeds = selection.seeds
     inputs = selection.inputs
@@ -210,4 +308,9 @@ def compute_claims(selection: Selection) -> dict[str, Any]:
         "verdict": combined, "from": [f"c_static_{d}" for d in DIRECTIONS],
         "rule": "holds if either direction holds; contradicted if both are contradicted",
     }}
+    real_road, note = real_road_section(selection)
+    if real_road is None:
+        document["notes"].append(note)
+    else:
+        document["real_road"] = real_road
     return document
