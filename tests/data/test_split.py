@@ -187,3 +187,20 @@ def test_seeded_balance_is_balance_on_the_balance_purpose_stream() -> None:
                                   balance(labels, rng_for(7, "balance", "test"))[0])
     assert not np.array_equal(kept, seeded_balance(labels, 7, "generalize-i80")[0])
     assert not np.array_equal(kept, seeded_balance(labels, 8, "evaluate")[0])
+
+
+def test_balanced_lk_count_counts_a_class_with_a_single_window() -> None:
+    from laneintent.data.split import balanced_lk_count
+
+    # One LCL window and four LCR windows: the mean over both LC classes, ceil(5 / 2) = 3 —
+    # a class present once still counts (only an absent class is left out of the mean).
+    labels = np.array([0] + [2] * 4 + [1] * 10)
+    assert balanced_lk_count(labels) == 3
+    assert balanced_lk_count(np.array([2] * 4 + [1] * 10)) == 4
+
+
+def test_balanced_lk_count_takes_float_label_codes() -> None:
+    from laneintent.data.split import balanced_lk_count
+
+    # Label codes read from a float column (e.g. pandas after a join) count as integers.
+    assert balanced_lk_count(np.array([0.0, 0.0, 2.0, 1.0, 1.0, 1.0])) == 2

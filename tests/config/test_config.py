@@ -6,7 +6,7 @@ import yaml
 from laneintent.config import BaseConfig, DownloadConfig, SimConfig, parse_section
 from laneintent.errors import ConfigError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_repository_params_parse_and_match_defaults_where_given() -> None:
