@@ -24,15 +24,7 @@ from laneintent.models.archive import load_ensemble, save_ensemble, write_manife
 from laneintent.models.encoder import SequenceEncoder, flatten_windows
 from laneintent.models.ensemble import MultiClassBalancingEnsemble
 from laneintent.models.svm import make_svm
-
-
-def _windows(n: int = 60, T: int = 6, F: int = 4, seed: int = 0
-             ) -> tuple[np.ndarray, np.ndarray]:
-    rng = np.random.default_rng(seed)
-    y = rng.choice(3, size=n, p=[0.2, 0.6, 0.2])
-    sequences = rng.standard_normal((n, T, F)).astype(np.float32)
-    sequences[:, :, 0] += (y[:, None] - 1) * np.linspace(0, 2, T)
-    return sequences, y
+from tests.models.test_checkpoints import _windows
 
 
 class OwnClassifier(LogisticRegression):
