@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from laneintent.config import AETrainConfig, MCBEConfig
+from laneintent.data.schema import N_STATIC_FEATURES
 from laneintent.data.split import rng_for, seeded_balance
 from laneintent.models.autoencoder import LSTMAutoencoder
 from laneintent.models.encoder import SequenceEncoder, flatten_windows
@@ -44,8 +45,9 @@ def balanced_test_set(windows: WindowSet, seed: int, purpose: str = "test") -> W
 def shared_encoder(model: LSTMAutoencoder, scaler: ZScoreScaler, mcbe: MCBEConfig,
                    ae: AETrainConfig) -> SequenceEncoder:
     """The fitted encoder of the ``shared`` placement, passing static features through or not."""
-    return SequenceEncoder.from_autoencoder(model, scaler, n_static=7 if mcbe.static_features
-                                            else 0, training=ae.training)
+    n_static = N_STATIC_FEATURES if mcbe.static_features else 0
+    return SequenceEncoder.from_autoencoder(model, scaler, n_static=n_static,
+                                            training=ae.training)
 
 
 def load_shared_encoder(ae_dir: str | Path, mcbe: MCBEConfig,
