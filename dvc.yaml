@@ -12,12 +12,14 @@ stages:
       - src/laneintent/artifacts.py
       - src/laneintent/data/sources
       - src/laneintent/data/noise.py
+      - src/laneintent/processes.py
       - src/laneintent/errors.py
     params:
       - base.seed
       - base.sites
       - download.source
       - download.path
+      - download.highd
       - download.sim.duration_s
       - download.sim.warmup_s
       - download.sim.demand_veh_per_h
@@ -113,6 +115,8 @@ stages:
       - src/laneintent/evaluation/summary.py
       - src/laneintent/evaluation/events.py
       - src/laneintent/experiments/imbalance.py
+      - src/laneintent/experiments/parallel.py
+      - src/laneintent/processes.py
       - src/laneintent/data/labels.py
       - src/laneintent/data/lanechanges.py
       - src/laneintent/evaluation/metrics.py
@@ -327,6 +331,8 @@ stages:
       - src/laneintent/data/lanechanges.py
       - src/laneintent/experiments/ae_svm.py
       - src/laneintent/experiments/generalization.py
+      - src/laneintent/experiments/parallel.py
+      - src/laneintent/processes.py
       - src/laneintent/experiments/shared_ae.py
       - src/laneintent/models/autoencoder.py
       - src/laneintent/models/scaling.py
@@ -346,12 +352,15 @@ stages:
       - mcbe.svm
       - mcbe.per_learner
       - evaluate
-      - generalize
+      - generalize.n_estimators
+      - generalize.target_split
+      - generalize.pair
+      - generalize.threads
     metrics:
       - metrics/generalize.json:
           cache: false
   transfer:
-    cmd: python -m stages.transfer --windows data/windows --raw data/raw --ae models/ae --mcbe models/mcbe --evaluate metrics/evaluate.json --metrics metrics/transfer.json --fidelity metrics/fidelity.json --plots metrics/plots --params params.yaml
+    cmd: python -m stages.transfer --windows data/windows --download metrics/download.json --ae models/ae --mcbe models/mcbe --evaluate metrics/evaluate.json --metrics metrics/transfer.json --fidelity metrics/fidelity.json --plots metrics/plots --params params.yaml
     deps:
       - stages/transfer.py
       - stages/_common.py
@@ -385,7 +394,7 @@ stages:
       - src/laneintent/models/training.py
       - src/laneintent/experiments/transfer.py
       - src/laneintent/data/windows
-      - data/raw
+      - metrics/download.json
       - data/windows
       - models/ae
       - models/mcbe
@@ -428,6 +437,100 @@ stages:
           cache: false
     plots:
       - metrics/plots/transfer_detection.csv:
+          cache: false
+  live:
+    cmd: python -m stages.live --models models --metrics metrics/live.json --plots metrics/plots --params params.yaml
+    deps:
+      - stages/live.py
+      - stages/_common.py
+      - src/laneintent/artifacts.py
+      - src/laneintent/config
+      - src/laneintent/errors.py
+      - src/laneintent/predictor.py
+      - src/laneintent/live/announcer.py
+      - src/laneintent/live/buffer.py
+      - src/laneintent/live/events.py
+      - src/laneintent/live/loop.py
+      - src/laneintent/live/plots.py
+      - src/laneintent/live/scene.py
+      - src/laneintent/live/slots.py
+      - src/laneintent/live/tracking.py
+      - src/laneintent/data/labels.py
+      - src/laneintent/data/lanechanges.py
+      - src/laneintent/data/noise.py
+      - src/laneintent/data/schema.py
+      - src/laneintent/data/sites.py
+      - src/laneintent/data/split.py
+      - src/laneintent/data/sources/__init__.py
+      - src/laneintent/data/sources/ngsim_units.py
+      - src/laneintent/data/sources/sim.py
+      - src/laneintent/data/sources/sim_fcd.py
+      - src/laneintent/data/sources/sumo_network.py
+      - src/laneintent/processes.py
+      - src/laneintent/data/windows
+      - src/laneintent/evaluation/events.py
+      - src/laneintent/evaluation/metrics.py
+      - src/laneintent/experiments/ae_svm.py
+      - src/laneintent/models/archive.py
+      - src/laneintent/models/autoencoder.py
+      - src/laneintent/models/encoder.py
+      - src/laneintent/models/ensemble.py
+      - src/laneintent/models/linear_scorer.py
+      - src/laneintent/models/scaling.py
+      - src/laneintent/models/svm.py
+      - src/laneintent/models/training.py
+      - models/ae
+      - models/mcbe
+    params:
+      - base.seed
+      - download.source
+      - download.path
+      - download.sim.duration_s
+      - download.sim.warmup_s
+      - download.sim.demand_veh_per_h
+      - download.sim.bottleneck_speed_m_s
+      - download.sim.us101_ramp_share
+      - download.sim.us101_exit_share
+      - download.sim.i80_ramp_share
+      - download.sim.ramp_spread_share
+      - download.sim.main_spread_share
+      - download.sim.truck_share
+      - download.sim.motorcycle_share
+      - download.sim.lateral_resolution_m
+      - download.sim.lc_sigma
+      - download.sim.lc_speed_gain
+      - download.sim.lc_speed_gain_right
+      - download.sim.lc_keep_right
+      - download.sim.lc_strategic
+      - download.sim.lc_cooperative
+      - download.sim.lc_sublane
+      - download.sim.lc_assertive
+      - download.sim.lc_impatience
+      - download.sim.lc_lane_discipline
+      - download.sim.lc_accel_lat_m_s2
+      - download.sim.max_speed_lat_m_s
+      - download.sim.action_step_s
+      - download.sim.upstream_m
+      - download.sim.downstream_m
+      - download.sim.tracking_noise
+      - download.sim.noise_lateral_m
+      - download.sim.noise_longitudinal_m
+      - download.sim.noise_correlation_s
+      - download.sim.noise_jitter_m
+      - download.sim.noise_amplitude_spread
+      - download.sim.noise_moves_lanes
+      - download.portal.base_url
+      - download.portal.dataset
+      - download.highd
+      - live
+    outs:
+      - metrics/plots/live_lead_time.png:
+          cache: false
+    metrics:
+      - metrics/live.json:
+          cache: false
+    plots:
+      - metrics/plots/live_lead_time.csv:
           cache: false
   report:
     cmd: python -m stages.report --download metrics/download.json --preprocess metrics/preprocess.json --evaluate metrics/evaluate.json --generalize metrics/generalize.json --baselines metrics/baselines.json --imbalance metrics/imbalance.json --transfer metrics/transfer.json --fidelity metrics/fidelity.json --figure plots/metrics_vs_members.png --figure plots/lc_probability_vs_ttlc.png --figure plots/confusion.png --figure plots/reliability.png --figure plots/transfer_lc_probability_vs_ttlc.png --figure plots/fidelity.png --out metrics/report.md
@@ -480,3 +583,8 @@ plots:
       x: actual
       y:
         metrics/plots/confusion.csv: predicted
+  - Live lead time (announced lane changes):
+      template: bar_horizontal
+      x: crossings
+      y:
+        metrics/plots/live_lead_time.csv: lead_s

@@ -1,13 +1,13 @@
 # One section per stage plus the shared `base`. Every key is validated when a stage starts.
 base:
   seed: 0                 # fans out to every random choice of every stage
-  sites: [us101, i80]
+  sites: [us101, i80]     # any of us101, i80, highd
 
 download:
-  source: sim             # sim (SUMO, offline) | ngsim (US DOT portal) | local (files you have)
+  source: sim             # sim (SUMO, offline) | ngsim (US DOT portal) | local (files you have) | highd (highD files at download.path, base.sites: [highd])
   path: ""                # local: directory/file with trajectories-*.txt, portal CSV or site zips
   sim:                    # SUMO sublane model; defaults calibrated to NGSIM (REFERENCE.md)
-    duration_s: 200.0     # recorded seconds per recording (NGSIM: 900)
+    duration_s: 600.0     # recorded seconds per recording (NGSIM: 900); 600 gives ~350 test lane-change events
     warmup_s: 60.0        # simulated before recording starts, so the road is filled
     # Congestion fitted to the real US-101 sample (metrics/fidelity.json speed: mean 14.7 m/s, 10-90 %
     # 12-20 m/s): every recording queues behind the bottleneck, the heavy one below the real mean.
@@ -61,6 +61,9 @@ download:
     backoff_s: 2.0
     timeout_s: 120.0
     cache_dir: data/portal_cache
+  highd:                  # site highd (base.sites), always read from highD's CSV files
+    recordings: all       # highD recording ids [1, 2, ...] (the XX of XX_tracks.csv) | all
+    path: ""              # directory of XX_tracks.csv etc.; "" = download.path when source is highd
 
 preprocess:
   history_frames: 40          # 4 s of history at 10 Hz (paper §III-A)
@@ -204,10 +207,14 @@ baselines:
     smote_neighbours: 5
     n_jobs: 1
   threads: 1                  # CPU threads of torch and BLAS (0 = library defaults); 1 is fastest for these small models
+  workers: 2                  # protocol and comparators side by side in 2 processes (2x memory); 1 = one after the other
 
 generalize:
   n_estimators: 5             # ensemble size of AE-SVM5 / AE-SVM5* (paper: 5)
   target_split: all           # all windows of the other site | only its test vehicles
+  pair: [us101, i80]          # train on one, score on the other, both ways (e.g. [us101, highd])
+  threads: 1                  # CPU threads of torch and BLAS per direction (0 = library defaults)
+  workers: 2                  # both directions side by side in 2 processes; 1 = one after the other
 
 transfer:
   # The trained ensemble on the real US-101 reference sample (test only; never trained on).
@@ -217,3 +224,18 @@ transfer:
     longitudinal_m: 0.3
     correlation_s: 1.0
     jitter_m: 0.05
+
+live:
+  # The predictor inside a running SUMO scene (laneintent live): the heavy us101 recording as
+  # download.source = sim simulates it, stepped through libsumo after download.sim.warmup_s.
+  site: us101
+  recording: heavy            # mild | moderate | heavy (download.sim lists)
+  duration_s: 120.0           # simulated seconds (~25-50 s wall on 2 cores)
+  threshold: 0.5              # announce a side when its probability is >= this ...
+  consecutive_steps: 3        # ... on this many consecutive 0.1 s steps
+  horizon_s: 4.0              # an announcement is matched to a crossing at most this much later (= preprocess.horizon_s)
+  lead_thresholds_s: [1.0, 2.0]   # shares of lane changes announced at least this early
+  histogram_bin_s: 0.25       # lead-time histogram bins (metrics/plots/live_lead_time.csv)
+  bootstrap_resamples: 1000   # vehicle bootstrap of the lead-time intervals
+  bootstrap_level: 0.95
+  threads: 1                  # torch/BLAS threads of the loop: latency is reported on one core

@@ -16,23 +16,25 @@ writes two metrics files:
     EasyEnsemble and BalancedBagging, and MCBE — per-class recall, accuracy, adopted F1 with
     95 % bootstrap intervals over test vehicles, and how many LK windows each one used.
 
-Both files are computed before either is written, each written atomically.
+The two parts share only their input and run side by side in two worker processes
+(``baselines.workers``, :mod:`laneintent.experiments.parallel`), each reading the windows
+itself; both files are computed before either is written, each written atomically.
 """
 
 from __future__ import annotations
 
-import contextlib
 import time
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
-import torch
 import typer
-from threadpoolctl import threadpool_limits
 
 from laneintent.artifacts import split_timings, write_json
 from laneintent.config import BaseConfig, BaselinesConfig, EvaluateConfig
-from laneintent.data.windows.io import load_window_set
+from laneintent.data.windows.io import WindowSet, load_window_set
 from laneintent.experiments.imbalance import run_imbalance
+from laneintent.experiments.parallel import run_parts
 from laneintent.experiments.protocol import run_protocol
 from stages._common import PARAMS_OPTION_HELP, run_stage, stage_configs
 from stages._models import window_files
@@ -42,6 +44,26 @@ app = typer.Typer(add_completion=False, help=__doc__)
 
 def _echo(message: str) -> None:
     typer.echo(message, err=True)
+
+
+def _load(files: list[Path]) -> tuple[WindowSet, WindowSet]:
+    train, test = load_window_set(files, "train"), load_window_set(files, "test")
+    _echo(f"baselines: {len(train)} training windows {train.class_counts()}, "
+          f"{len(test)} test windows {test.class_counts()}")
+    return train, test
+
+
+def timed_part(experiment: Callable[..., dict[str, object]], files: list[Path],
+               base: BaseConfig, config: BaselinesConfig,
+               measures: EvaluateConfig) -> dict[str, object]:
+    """One part of :func:`run_parts`: ``experiment`` (:func:`run_protocol` → the content of
+    ``metrics/baselines.json``, :func:`run_imbalance` → ``metrics/imbalance.json``) on the
+    windows of ``files``, with the sites and its wall time."""
+    train, test = _load(files)
+    started = time.perf_counter()
+    report = experiment(train, test, config, measures, base.seed, log=_echo)
+    return {"sites": list(base.sites), **report,
+            "wall_s": round(time.perf_counter() - started, 2)}
 
 
 @app.command()
@@ -59,26 +81,11 @@ def main(
 
     def run() -> None:
         base, config, measures = stage_configs(params, "base", "baselines", "evaluate")
-        if config.threads:
-            torch.set_num_threads(config.threads)
-        limits = (threadpool_limits(config.threads) if config.threads
-                  else contextlib.nullcontext())
-        with limits:
-            compute(base, config, measures)
-
-    def compute(base: BaseConfig, config: BaselinesConfig, measures: EvaluateConfig) -> None:
         files = window_files(windows, base.sites)
-        train, test = load_window_set(files, "train"), load_window_set(files, "test")
-        _echo(f"baselines: {len(train)} training windows {train.class_counts()}, "
-              f"{len(test)} test windows {test.class_counts()}")
-        started = time.perf_counter()
-        baselines = run_protocol(train, test, config, measures, base.seed, log=_echo)
-        baselines = {"sites": list(base.sites), **baselines,
-                     "wall_s": round(time.perf_counter() - started, 2)}
-        started = time.perf_counter()
-        imbalance = run_imbalance(train, test, config, measures, base.seed, log=_echo)
-        imbalance = {"sites": list(base.sites), **imbalance,
-                     "wall_s": round(time.perf_counter() - started, 2)}
+        baselines, imbalance = run_parts(
+            [partial(timed_part, run_protocol, files, base, config, measures),
+             partial(timed_part, run_imbalance, files, base, config, measures)],
+            workers=config.workers, threads=config.threads)
         baselines_metrics, baselines_timings = split_timings(baselines)
         imbalance_metrics, imbalance_timings = split_timings(imbalance)
         write_json(baselines_metrics, baselines_out)

@@ -1,10 +1,11 @@
 """``download`` stage: canonical trajectory tables per site and recording.
 
-Writes ``<out>/<site>/<recording>.parquet`` and ``<out>/<site>/geometry.json`` for every site,
-and ``metrics/download.json``. Wall-clock timings (simulation and stage times) go to
-``<out>/timings.json`` instead, so that ``dvc metrics diff`` shows data, not clock noise. The
-whole output directory is built beside the target and swapped in at the end, so a failed run
-leaves the previous output untouched.
+Writes ``<out>/<site>/<recording>.parquet`` and ``<out>/<site>/geometry.json`` for every site
+(for ``highd``, whose carriageways differ, ``<out>/highd/<recording>.geometry.json`` per
+recording instead), and ``metrics/download.json``. Wall-clock timings (simulation and stage
+times) go to ``<out>/timings.json`` instead, so that ``dvc metrics diff`` shows data, not clock
+noise. The whole output directory is built beside the target and swapped in at the end, so a
+failed run leaves the previous output untouched.
 """
 
 from __future__ import annotations
@@ -12,25 +13,54 @@ from __future__ import annotations
 import shutil
 import time
 from collections.abc import Iterator
+from contextlib import ExitStack
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 
 from laneintent.artifacts import atomic_directory, split_timings, write_json, write_parquet
 from laneintent.config import DownloadConfig
-from laneintent.data.sites import SiteGeometry, ngsim_geometry, sim_geometry
+from laneintent.data.sites import (
+    HIGHD_SITE,
+    SiteGeometry,
+    ngsim_geometry,
+    recording_geometry_path,
+    sim_geometry,
+)
 from laneintent.data.sources import Recording
 from laneintent.data.stats import site_totals, trajectory_figures
 from laneintent.errors import ConfigError
 from stages._common import PARAMS_OPTION_HELP, run_stage, stage_configs
 
+if TYPE_CHECKING:
+    from laneintent.data.sources.sim import Simulations
+
 app = typer.Typer(add_completion=False, help=__doc__)
 
 
-def recordings_for(site: str, config: DownloadConfig, seed: int,
-                   workdir: Path) -> tuple[SiteGeometry, Iterator[Recording]]:
-    """The geometry of ``site`` and its recordings from ``download.source``."""
+def recordings_for(site: str, config: DownloadConfig, seed: int, workdir: Path,
+                   simulations: Simulations | None = None,
+                   ) -> tuple[SiteGeometry | None, Iterator[Recording]]:
+    """The geometry of ``site`` and its recordings from ``download.source``.
+
+    ``simulations``: the SUMO runs of every simulated site, started together
+    (:func:`start_simulations`); without, the site's runs start here.
+
+    ``highd`` comes from the highD files whatever the source of the NGSIM sites (its geometry
+    is per recording, ``Recording.geometry``: ``None`` here); ``source: highd`` has no NGSIM
+    sites.
+    """
+    check_sites((site,), config)
+    if site == HIGHD_SITE:
+        from laneintent.data.sources.highd import read_highd, selected_recordings
+
+        # Every selected recording's files must be there before anything is converted.
+        ids = selected_recordings(config.highd_path, config.highd.recordings)
+        return None, read_highd(config.highd_path, ids)
     if config.source == "sim":
+        if simulations is not None:
+            return sim_geometry(site), simulations.recordings(site)
         from laneintent.data.sources import sim
 
         return sim_geometry(site), sim.simulate_site(site, config.sim, seed=seed,
@@ -44,6 +74,34 @@ def recordings_for(site: str, config: DownloadConfig, seed: int,
     return ngsim_geometry(site), ngsim.read_local(Path(config.path), site)
 
 
+def start_simulations(sites: tuple[str, ...], config: DownloadConfig, seed: int,
+                      staging: Path, stack: ExitStack) -> Simulations | None:
+    """With ``source: sim``, every simulated site's SUMO runs in one pool, entered on ``stack``
+    (so that the two sites' runs share the cores: about 40 % less wall time than one site
+    after the other); ``None`` for the other sources."""
+    simulated = [site for site in sites if site != HIGHD_SITE]
+    if config.source != "sim" or not simulated:
+        return None
+    from laneintent.data.sources.sim import Simulations
+
+    simulations = Simulations(config.sim, seed=seed)
+    for site in simulated:
+        simulations.add_site(site, staging / f".work-{site}")
+    return stack.enter_context(simulations)
+
+
+def check_sites(sites: tuple[str, ...], config: DownloadConfig) -> None:
+    """Refuse sites that ``download.source`` cannot provide, before any data is read."""
+    for site in sites:
+        if site == HIGHD_SITE and not config.highd_path:
+            raise ConfigError("params: download.highd.path: required for the site highd "
+                              "(or download.source: highd with download.path)")
+        if site != HIGHD_SITE and config.source == "highd":
+            raise ConfigError(f"params: base.sites: download.source 'highd' provides only the "
+                              f"site highd, not {site} (read NGSIM with source local/ngsim/sim "
+                              "and highD from download.highd.path)")
+
+
 @app.command()
 def main(
     out: Path = typer.Option(Path("data/raw"), help="Output directory of trajectory tables."),
@@ -54,21 +112,32 @@ def main(
 
     def run() -> None:
         base, config = stage_configs(params, "base", "download")
+        check_sites(base.sites, config)
         report: dict[str, object] = {"source": config.source, "sites": {}}
         timings: dict[str, dict[str, object]] = {}
-        with atomic_directory(out) as staging:
+        with atomic_directory(out) as staging, ExitStack() as stack:
+            simulations = start_simulations(base.sites, config, base.seed, staging, stack)
             for site in base.sites:
                 started = time.perf_counter()
                 geometry, recordings = recordings_for(site, config, base.seed,
-                                                      staging / f".work-{site}")
+                                                      staging / f".work-{site}", simulations)
                 site_dir = staging / site
                 site_dir.mkdir(parents=True)
-                geometry.to_json(site_dir / "geometry.json")
+                if geometry is not None:
+                    geometry.to_json(site_dir / "geometry.json")
                 per_recording: dict[str, dict[str, float]] = {}
                 site_timings: dict[str, object] = {"recordings": {}}
                 for rec in recordings:
                     write_parquet(rec.table, site_dir / f"{rec.recording}.parquet")
-                    figures = trajectory_figures(rec.table, geometry)
+                    own = rec.geometry
+                    if own is not None:
+                        own.to_json(recording_geometry_path(
+                            site_dir / f"{rec.recording}.parquet"))
+                    recording_geometry = own if own is not None else geometry
+                    if recording_geometry is None:
+                        raise ConfigError(f"{site}/{rec.recording}: the source gave no road "
+                                          "geometry")
+                    figures = trajectory_figures(rec.table, recording_geometry)
                     source_figures, clock = split_timings(dict(rec.figures))
                     site_timings["recordings"][rec.recording] = clock  # type: ignore[index]
                     per_recording[rec.recording] = {**figures, **dict(rec.repairs),

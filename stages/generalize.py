@@ -1,25 +1,37 @@
-"""``generalize`` stage: US-101 → I-80 and I-80 → US-101, with and without static features.
+"""``generalize`` stage: US-101 → I-80 and I-80 → US-101 (any ``generalize.pair`` of sites),
+with and without static features.
 
 Reuses the ``train_ae``/``train_mcbe`` code paths on one site and scores the other
 (:func:`laneintent.experiments.generalization.run_generalization`), keyed like the paper's
 tables "US-101 model on I80 data" and "I80 model on US-101 data": AE-SVM, AE-SVM<k>, AE-SVM★
-(``AE-SVM*``) and AE-SVM<k>★, with 95 % bootstrap intervals over target vehicles.
+(``AE-SVM*``) and AE-SVM<k>★, with 95 % bootstrap intervals over target vehicles. The two
+directions run side by side in two worker processes (``generalize.workers``). Without both
+sites of the pair in ``base.sites`` the metrics file only says so (``skipped``).
 """
 
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
 
 import typer
 
 from laneintent.artifacts import write_json
 from laneintent.data.windows.io import WindowSet, load_window_set
-from laneintent.errors import ConfigError
 from laneintent.experiments.generalization import run_generalization
 from stages._common import PARAMS_OPTION_HELP, run_stage, stage_configs
 from stages._models import window_files
 
 app = typer.Typer(add_completion=False, help=__doc__)
+
+
+def load_site(windows: Path, site: str, split: str | None) -> WindowSet:
+    """The windows of ``site`` (``split`` ``"train"``, ``"test"`` or ``None``: all)."""
+    return load_window_set(window_files(windows, (site,)), split)
+
+
+def _echo(line: str) -> None:
+    typer.echo(line, err=True)
 
 
 @app.command()
@@ -33,14 +45,17 @@ def main(
     def run() -> None:
         base, ae_config, mcbe_config, eval_config, config = stage_configs(
             params, "base", "train_ae", "mcbe", "evaluate", "generalize")
-        if set(base.sites) != {"us101", "i80"}:
-            raise ConfigError("params: base.sites: generalize needs both us101 and i80")
-
-        def load(site: str, split: str | None) -> WindowSet:
-            return load_window_set(window_files(windows, (site,)), split)
-
-        report = run_generalization(load, ae_config, mcbe_config, eval_config, config,
-                                    base.seed, log=lambda line: typer.echo(line, err=True))
+        missing = [site for site in config.pair if site not in base.sites]
+        if missing:
+            # A pipeline on other sites (one NGSIM site, highD alone) still runs to the end;
+            # the file says why it holds no scores.
+            report = {"n_estimators": config.n_estimators, "target_split": config.target_split,
+                      "skipped": f"generalize.pair {list(config.pair)}: "
+                                 f"{', '.join(missing)} not in base.sites {list(base.sites)}"}
+            _echo(f"generalize: skipped: {report['skipped']}")
+        else:
+            report = run_generalization(partial(load_site, windows), ae_config, mcbe_config,
+                                        eval_config, config, base.seed, log=_echo)
         write_json(report, metrics)
 
     run_stage(run)

@@ -1,8 +1,9 @@
 """``preprocess`` stage: labelled observation windows per site (paper §III-A/§III-B).
 
 Reads ``<raw>/<site>/<recording>.parquet`` and ``<raw>/<site>/geometry.json`` (written by
-``download``) for every site in ``base.sites`` and writes ``<out>/<site>.parquet`` (window
-tables, :func:`laneintent.data.schema.window_schema`) and ``metrics/preprocess.json``: per site the
+``download``; a recording's own ``<recording>.geometry.json`` wins, as for highD) for every site
+in ``base.sites`` and writes ``<out>/<site>.parquet`` (window tables,
+:func:`laneintent.data.schema.window_schema`) and ``metrics/preprocess.json``: per site the
 LCL/LK/LCR window counts and shares (the paper's Table "Distribution of maneuvers"), the
 lane-change events found, used and skipped (and why), and the same per recording. The whole
 output directory is built beside the target and swapped in at the end, so a failed run leaves
@@ -19,7 +20,7 @@ import typer
 from tqdm import tqdm
 
 from laneintent.artifacts import atomic_directory, write_json
-from laneintent.data.sites import SiteGeometry
+from laneintent.data.sites import geometry_for_recording
 from laneintent.data.windows.extract import keep_freed_memory, preprocess_site, summarise_site
 from laneintent.data.windows.labels import SKIP_REASONS
 from laneintent.errors import DataError
@@ -52,8 +53,8 @@ def main(
         keep_freed_memory()
         base, config = stage_configs(params, "base", "preprocess")
         sites = {site: recording_files(raw / site) for site in base.sites}
-        geometries = {site: SiteGeometry.from_json(raw / site / "geometry.json")
-                      for site in base.sites}
+        geometries = {site: [geometry_for_recording(path) for path in files]
+                      for site, files in sites.items()}
         report: dict[str, object] = {"skip_reasons": list(SKIP_REASONS), "sites": {}}
         with atomic_directory(out) as staging:
             for site, files in sites.items():

@@ -7,7 +7,9 @@ events (flagged at TTLC >= 1/2/3 s, continuous lead) with intervals over vehicle
 recorded and once with raw-NGSIM-like tracking noise added (``transfer.added_noise``).
 
 Also writes ``metrics/fidelity.json``: the distributions the classifier reads, simulated
-US-101 against the real sample (:mod:`laneintent.evaluation.fidelity`), and the figures
+US-101 against the real sample (:mod:`laneintent.evaluation.fidelity`; trained without US-101,
+e.g. on highD, the first of ``base.sites`` instead: ``compared_site``), lane changes per
+vehicle and left/right from ``metrics/download.json``, and the figures
 ``<plots>/transfer_lc_probability_vs_ttlc.png`` (with its DVC plot data
 ``transfer_detection.csv``) and ``<plots>/fidelity.png``.
 """
@@ -30,10 +32,9 @@ from laneintent.config import (
     TransferConfig,
 )
 from laneintent.data.reference import REFERENCE_SITE, load_reference_sample, reference_geometry
-from laneintent.data.sites import SiteGeometry
 from laneintent.data.sources import Recording
 from laneintent.data.stats import trajectory_figures
-from laneintent.data.windows.io import WindowSet, load_window_set, read_trajectories
+from laneintent.data.windows.io import WindowSet, load_window_set
 from laneintent.errors import DataError
 from laneintent.evaluation.fidelity import direction_balance, fidelity_report, window_measures
 from laneintent.evaluation.paper import LANE_CHANGE_EVENTS
@@ -51,16 +52,20 @@ from stages._common import PARAMS_OPTION_HELP, run_stage, stage_configs
 app = typer.Typer(add_completion=False, help=__doc__)
 
 
-def simulated_lane_changes(raw_site: Path) -> tuple[int, int, int]:
-    """``(left, right, vehicles)``: lane changes and vehicles over one site's recordings."""
-    geometry = SiteGeometry.from_json(raw_site / "geometry.json")
-    left = right = vehicles = 0
-    for path in sorted(raw_site.glob("*.parquet")):
-        figures = trajectory_figures(read_trajectories(path, geometry), geometry)
-        left += figures["lane_changes_left"]
-        right += figures["lane_changes_right"]
-        vehicles += figures["vehicles"]
-    return left, right, vehicles
+def read_site_totals(download: Path) -> dict[str, dict[str, float]]:
+    """Per site, the ``total`` of ``metrics/download.json`` (lane changes, vehicles, ...)."""
+    try:
+        report = json.loads(download.read_text())
+        return {site: dict(entry["total"]) for site, entry in report["sites"].items()}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        raise DataError("not readable or without per-site totals (run the download stage)",
+                        path=download) from None
+
+
+def compared_site(sites: tuple[str, ...]) -> str:
+    """The site whose training data is compared with the real sample: US-101 when trained on
+    it (the sample's site), else the first of ``base.sites`` (e.g. highD: the dataset shift)."""
+    return REFERENCE_SITE if REFERENCE_SITE in sites else sites[0]
 
 
 def headline(result: dict) -> dict[str, object]:
@@ -148,31 +153,35 @@ def transfer_result(sample: Recording, config: TransferConfig, scored: dict[str,
     }
 
 
-def fidelity_of(windows: Path, raw: Path, sample: Recording, real_windows: WindowSet,
+def fidelity_of(windows: Path, totals: dict[str, dict[str, float]], site: str,
+                sample: Recording, real_windows: WindowSet,
                 preprocess: PreprocessConfig) -> tuple[dict, dict, dict]:
-    """``(report, simulated measures, real measures)``: simulated US-101 against the sample."""
-    simulated_windows = load_window_set([windows / f"{REFERENCE_SITE}.parquet"], None)
-    changes = {site.name: simulated_lane_changes(site) for site in sorted(raw.iterdir())
-               if (site / "geometry.json").is_file()}
-    left, right, vehicles = changes[REFERENCE_SITE]
+    """``(report, simulated measures, real measures)``: ``site``'s windows against the sample.
+
+    ``totals``: per site, the lane changes and vehicles of ``metrics/download.json``.
+    """
+    simulated_windows = load_window_set([windows / f"{site}.parquet"], None)
     real_figures = trajectory_figures(sample.table, reference_geometry())
+    ours = totals[site]
+    changes = ours["lane_changes_left"] + ours["lane_changes_right"]
     per_vehicle = {
-        "simulated": round((left + right) / vehicles, 4) if vehicles else 0.0,
+        "simulated": round(changes / ours["vehicles"], 4) if ours["vehicles"] else 0.0,
         "real": real_figures["lane_changes_per_vehicle"],
     }
     direction = direction_balance(
-        {site: (n_left, n_right) for site, (n_left, n_right, _) in changes.items()},
+        {name: (int(t["lane_changes_left"]), int(t["lane_changes_right"]))
+         for name, t in totals.items()},
         {REFERENCE_SITE: (real_figures["lane_changes_left"],
                           real_figures["lane_changes_right"])},
         LANE_CHANGE_EVENTS)
     simulated_measures = window_measures(simulated_windows, preprocess.synthetic_ahead_m)
     real_measures = window_measures(real_windows, preprocess.synthetic_ahead_m)
     report = fidelity_report(simulated_measures, real_measures, per_vehicle, direction)
-    return report, simulated_measures, real_measures
+    return {"compared_site": site, **report}, simulated_measures, real_measures
 
 
 def write_figures(plots: Path, simulated_result: dict, scored: dict[str, dict],
-                  simulated_measures: dict, real_measures: dict) -> None:
+                  simulated_measures: dict, real_measures: dict, site: str) -> None:
     """The detection-vs-TTLC data and figure, and the fidelity figure, under ``plots``."""
     rows = transfer_detection_rows(simulated_result["detection"],
                                    scored["clean"]["balanced"]["detection"],
@@ -180,8 +189,9 @@ def write_figures(plots: Path, simulated_result: dict, scored: dict[str, dict],
     write_transfer_data(rows, plots / "transfer_detection.csv")
     write_transfer_figure(rows, plots / "transfer_lc_probability_vs_ttlc.png",
                           "Simulated test set vs real US-101")
-    write_fidelity_figure(simulated_measures, real_measures, plots / "fidelity.png",
-                          "Simulated US-101 vs real US-101 sample")
+    title = ("Simulated US-101 vs real US-101 sample" if site == REFERENCE_SITE
+             else f"Training data ({site}) vs real US-101 sample")
+    write_fidelity_figure(simulated_measures, real_measures, plots / "fidelity.png", title)
 
 
 def echo_summary(result: dict) -> None:
@@ -197,7 +207,8 @@ def echo_summary(result: dict) -> None:
 @app.command()
 def main(
     windows: Path = typer.Option(Path("data/windows"), help="Window directory (preprocess)."),
-    raw: Path = typer.Option(Path("data/raw"), help="Trajectory tables (download)."),
+    download: Path = typer.Option(Path("metrics/download.json"),
+                                  help="Per-site lane changes and vehicles (download)."),
     ae: Path = typer.Option(Path("models/ae"), help="Autoencoder directory (train_ae)."),
     mcbe: Path = typer.Option(Path("models/mcbe"), help="Ensemble directory (train_mcbe)."),
     evaluate: Path = typer.Option(Path("metrics/evaluate.json"),
@@ -214,17 +225,20 @@ def main(
             params, "base", "preprocess", "train_ae", "mcbe", "evaluate", "transfer")
         configs = TransferConfigs(preprocess=preprocess, train_ae=ae_config, mcbe=mcbe_config,
                                   evaluate=settings, transfer=config)
-        if REFERENCE_SITE not in base.sites:
-            raise DataError(f"the reference sample is {REFERENCE_SITE}: base.sites must "
-                            f"include it to compare simulated and real windows")
+        site = compared_site(base.sites)
+        totals = read_site_totals(download)
+        if site not in totals:
+            raise DataError(f"no totals of the site {site} (run the download stage)",
+                            path=download)
         simulated_result = read_simulated_result(evaluate)
         sample = load_reference_sample(configs.transfer.sample or None)
         scored, real_windows = score_reference(sample, ae, mcbe, base.seed, configs)
         result = transfer_result(sample, configs.transfer, scored,
                                  simulated_result["multiclass"]["accuracy"])
         report, simulated_measures, real_measures = fidelity_of(
-            windows, raw, sample, real_windows, configs.preprocess)
-        write_figures(plots, simulated_result, scored, simulated_measures, real_measures)
+            windows, totals, site, sample, real_windows, configs.preprocess)
+        write_figures(plots, simulated_result, scored, simulated_measures, real_measures,
+                      site)
         write_json(report, fidelity)
         write_json(result, metrics)
         echo_summary(result)

@@ -27,6 +27,7 @@ TINY = {
     "generalize": {"n_estimators": 2},
     "baselines": {"training": {"epochs": 2}, "encoder_training": {"epochs": 1},
                   "imbalance": {"encoder_windows": 500}},
+    "live": {"duration_s": 10.0, "bootstrap_resamples": 50},
 }
 
 
@@ -95,8 +96,14 @@ def test_repro_produces_every_metric_and_says_the_data_is_simulated(repo: Path) 
     assert "The data is simulated" in report
     assert "Real-road transfer" in report and "Simulation fidelity" in report
     for png in ("metrics_vs_members", "lc_probability_vs_ttlc", "confusion", "reliability",
-                "transfer_lc_probability_vs_ttlc", "fidelity"):
+                "transfer_lc_probability_vs_ttlc", "fidelity", "live_lead_time"):
         assert (repo / "metrics/plots" / f"{png}.png").stat().st_size > 1000
+    live = json.loads((repo / "metrics/live.json").read_text())
+    assert live["steps"] == 100 and live["site"] == "us101"
+    assert live["windows_scored"] > 0 and live["latency"]["threads"] == 1
+    assert live["events"]["lane_changes_seen"] >= live["events"]["lane_changes_scored"]
+    lines = (repo / "metrics/plots/live_lead_time.csv").read_text().splitlines()
+    assert lines[0] == "lead_s,crossings" and len(lines) == 17
 
 
 def test_second_repro_does_nothing(repo: Path) -> None:

@@ -84,12 +84,14 @@ def _predict_vehicles(predictor, trajectories: Path, geometry: Path | None,
     import pyarrow as pa
 
     from laneintent.data.labels import CLASS_NAMES
-    from laneintent.data.sites import SiteGeometry
+    from laneintent.data.sites import SiteGeometry, geometry_for_recording
     from laneintent.data.windows.io import read_trajectories
 
     if not vehicle or len(vehicle) != len(frame):
         raise LaneintentError("give one --frame for each --vehicle (at least one)")
-    site_geometry = SiteGeometry.from_json(geometry or trajectories.parent / "geometry.json")
+    # A highD carriageway has its own geometry beside it; NGSIM sites share geometry.json.
+    site_geometry = (SiteGeometry.from_json(geometry) if geometry
+                     else geometry_for_recording(trajectories))
     table = read_trajectories(trajectories, site_geometry)
     proba = predictor.predict_vehicle(predictor.index(table, site_geometry), vehicle, frame)
     columns = {"vehicle_id": vehicle, "frame": frame}
@@ -263,3 +265,99 @@ def _full_metrics(run: Run, notes: list[str]) -> Run:
         # the same seed.
         stamp = datetime.fromtimestamp(Path(run.paths["evaluate"]).stat().st_mtime)
     return run.with_metrics(full, timestamp=stamp)
+
+
+@app.command()
+def live(
+    models: Path = typer.Option(Path("models"), help="Directory with ae/ and mcbe/."),
+    site: str = typer.Option("us101", help="Simulated site: us101 or i80."),
+    recording: str = typer.Option("heavy", help="Simulated recording: mild, moderate, heavy."),
+    duration: float = typer.Option(120.0, help="Simulated seconds after the warm-up."),
+    seed: int = typer.Option(0, help="base.seed of the simulation (as download uses it)."),
+    out: Path = typer.Option(Path("live"), help="Output directory."),
+    threshold: float = typer.Option(0.5, help="Announce a side at this probability ..."),
+    steps: int = typer.Option(3, help="... reached on this many consecutive 0.1 s steps."),
+    threads: int = typer.Option(1, help="torch / BLAS threads of the loop."),
+    replay: Path | None = typer.Option(
+        None, help="Replay a recorded trajectory Parquet (one recording) instead of SUMO."),
+    geometry: Path | None = typer.Option(
+        None, help="With --replay: geometry.json (default: beside the trajectory file)."),
+    animate: bool = typer.Option(False, help="Also write an animation (GIF) and a still."),
+    animate_start: float = typer.Option(0.0, help="Animation start (s after the warm-up)."),
+    animate_seconds: float = typer.Option(20.0, help="Animation length (s)."),
+    bootstrap: int = typer.Option(1000, help="Bootstrap resamples of the intervals."),
+) -> None:
+    """Run the predictor inside a SUMO scene of the simulated default, step by step.
+
+    Every 0.1 s every vehicle in the section with 4 s of history is scored (windows built by
+    the preprocess code from a per-vehicle ring buffer, one batch per step); a side is
+    announced when its probability stays >= --threshold for --steps steps, and matched to the
+    vehicle's lane-border crossings. Writes <out>/live.json (the live stage's metrics),
+    lead_time.csv/.png, trajectories.parquet (the recorded scene), scored.parquet (every
+    prediction), and with --animate live.gif and frame.png.
+    """
+    try:
+        _live(models, site, recording, duration, seed, out, threshold, steps, threads, replay,
+              geometry, animate, animate_start, animate_seconds, bootstrap)
+    except LaneintentError as exc:
+        _fail(exc)
+
+
+def _live(models: Path, site: str, recording: str, duration: float, seed: int, out: Path,
+          threshold: float, steps: int, threads: int, replay: Path | None,
+          geometry: Path | None, animate: bool, animate_start: float, animate_seconds: float,
+          bootstrap: int) -> None:
+    import tempfile
+
+    import pyarrow as pa
+
+    from laneintent.artifacts import write_json, write_parquet
+    from laneintent.config import DownloadConfig, LiveConfig, parse_section
+    from laneintent.data.labels import CLASS_NAMES
+    from laneintent.data.sites import SiteGeometry, sim_geometry
+    from laneintent.live.loop import live_metrics, run_replay, run_scene
+    from laneintent.live.plots import write_histogram_csv, write_histogram_png
+    from laneintent.predictor import Predictor
+
+    config = parse_section(LiveConfig, {
+        "site": site, "recording": recording, "duration_s": duration, "threshold": threshold,
+        "consecutive_steps": steps, "threads": threads, "bootstrap_resamples": bootstrap},
+        "live")
+    predictor = Predictor.load(models)
+    if replay is not None:
+        from laneintent.data.windows.io import read_trajectories
+
+        site_geometry = SiteGeometry.from_json(geometry or replay.parent / "geometry.json")
+        run = run_replay(predictor, read_trajectories(replay, site_geometry), site_geometry,
+                         config)
+    else:
+        site_geometry = sim_geometry(config.site)
+        with tempfile.TemporaryDirectory(prefix="laneintent-live-") as workdir:
+            run = run_scene(predictor, DownloadConfig().sim, config, seed=seed,
+                            workdir=Path(workdir))
+    result, histogram = live_metrics(run, site_geometry, predictor, config, seed)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(result, out / "live.json")
+    write_histogram_csv(histogram, out / "lead_time.csv")
+    write_histogram_png(histogram, result, out / "lead_time.png")
+    write_parquet(run.trajectory(), out / "trajectories.parquet")
+    scored = run.scored()
+    columns = {"vehicle_id": scored["vehicle"], "frame": scored["frame"],
+               **{f"p_{name}": scored["proba"][:, code]
+                  for code, name in enumerate(CLASS_NAMES)},
+               "state": [CLASS_NAMES[s] for s in scored["state"]],
+               "announced": scored["announced"]}
+    write_parquet(pa.table(columns), out / "scored.parquet")
+    if animate:
+        from laneintent.live.animation import write_animation
+
+        write_animation(run, site_geometry, predictor.preprocess, config,
+                        out / "live.gif", out / "frame.png", start_s=animate_start,
+                        seconds=animate_seconds)
+    events, latency = result["events"], result["latency"]
+    typer.echo(f"live: {result['steps']} steps, vehicles/step mean "
+               f"{result['vehicles_per_step']['mean']} max {result['vehicles_per_step']['max']}"
+               f"; loop p50/p99 {latency['loop']['p50_ms']}/{latency['loop']['p99_ms']} ms, "
+               f"predict {latency['predict']['p50_ms']}/{latency['predict']['p99_ms']} ms; "
+               f"{events['lane_changes_announced']}/{events['lane_changes_scored']} changes "
+               f"announced, median lead {events['median_lead_s']} s → {out}", err=True)

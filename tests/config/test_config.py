@@ -26,7 +26,7 @@ def test_repository_params_parse_and_match_defaults_where_given() -> None:
         ({"sim": {"us101_ramp_share": 1.5}}, "download.sim.us101_ramp_share = 1.5: must be <= 1"),
         ({"sim": {"tracking_noise": "yes"}}, "download.sim.tracking_noise = 'yes': expected bool"),
         ({"sim": {"demand_veh_per_h": [100, -1]}}, "download.sim.demand_veh_per_h = (100.0, -1.0)"),
-        ({"colour": 1}, "download.colour: unknown key (allowed: source, path, sim, portal)"),
+        ({"colour": 1}, "download.colour: unknown key (allowed: source, path, sim, portal, highd)"),
         ({"portal": {"page_size": 1.5}}, "download.portal.page_size = 1.5: expected int"),
         ({"sim": 3}, "download.sim = 3: expected a mapping"),
     ],

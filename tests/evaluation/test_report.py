@@ -82,6 +82,25 @@ def test_generalization_and_baselines_beside_the_papers() -> None:
     assert not any(line.startswith("| V-CNN | ours") for line in lines)
 
 
+def test_another_pair_gets_our_tables_and_a_skipped_study_its_reason() -> None:
+    scores = {"precision": {"LCL": 0.1, "LK": 0.2, "LCR": 0.3},
+              "recall": {"LCL": 0.4, "LK": 0.5, "LCR": 0.6}, "accuracy": 0.5}
+    generalize = {"n_estimators": 5, "target_split": "all",
+                  "us101_to_highd": {"test_windows": {"LCL": 1, "LK": 1, "LCR": 1},
+                                     "AE-SVM": scores, "AE-SVM5*": scores}}
+    lines = lines_of(generalize=generalize)
+    assert "## us101 model on highd data" in lines
+    at = lines.index("## us101 model on highd data")
+    assert lines[at + 4:at + 6] == [
+        "| AE-SVM | ours | 0.100 | 0.200 | 0.300 | 0.400 | 0.500 | 0.600 | 0.500 |",
+        "| AE-SVM5* | ours | 0.100 | 0.200 | 0.300 | 0.400 | 0.500 | 0.600 | 0.500 |"]
+    assert not any("I80 model on US-101 data" in line for line in lines)
+    skipped = lines_of(generalize={"skipped": "generalize.pair ['us101', 'i80']: i80 not in "
+                                              "base.sites ['us101']"})
+    assert ("Skipped: generalize.pair ['us101', 'i80']: i80 not in base.sites ['us101']."
+            in skipped)
+
+
 def test_imbalance_transfer_and_fidelity_sections() -> None:
     imbalance = {"method_order": ["B", "A"], "methods": {
         "A": {**balanced(0.81, 0.91), "training_set": {"lk_share_used": 0.25}},

@@ -10,7 +10,9 @@ import torch
 
 from laneintent.config import AETrainConfig, AutoencoderConfig, MCBEConfig, SVMConfig
 from laneintent.data.labels import LCL, LCR, LK
+from laneintent.data.split import rng_for
 from laneintent.experiments.ae_svm import (
+    bag_input,
     balanced_test_set,
     classifier_input,
     fit_ensemble,
@@ -18,6 +20,7 @@ from laneintent.experiments.ae_svm import (
     shared_encoder,
 )
 from laneintent.models.autoencoder import LSTMAutoencoder
+from laneintent.models.ensemble import make_mcbe
 from laneintent.models.scaling import ZScoreScaler
 from tests.stages.tiny import synthetic_windows
 
@@ -82,6 +85,32 @@ def test_member_probabilities_are_distributions(windows, autoencoder) -> None:
     np.testing.assert_array_equal(member_probabilities(again, test, config, encoder), proba)
     other = fit_ensemble(train, config, AE, encoder, seed=1)
     assert not np.array_equal(member_probabilities(other, test, config, encoder), proba)
+
+
+def test_bag_input_encodes_only_bag_rows_and_fits_the_same_members(windows,
+                                                                  autoencoder) -> None:
+    train, test = windows
+    config = mcbe()
+    encoder = shared_encoder(*autoencoder, config, AE)
+    ensemble = make_mcbe(config, AE, random_state=11)
+    used = np.unique(np.concatenate(ensemble.planned_bags(train.labels)))
+    assert 0 < len(used) < len(train)
+    rows = bag_input(ensemble, train, config, encoder)
+    full = classifier_input(train, config, encoder)
+    np.testing.assert_array_equal(rows[used], full[used])  # bit for bit: batches do not matter
+    unused = np.setdiff1d(np.arange(len(train)), used)
+    assert not rows[unused].any()
+    # fit_ensemble (bag rows only) gives the members a fit on every row would.
+    fitted = fit_ensemble(train, config, AE, encoder, seed=0)
+    by_hand = make_mcbe(config, AE, random_state=int(rng_for(0, "mcbe").integers(2**31 - 1)))
+    by_hand.fit(full, train.labels)
+    np.testing.assert_array_equal(member_probabilities(fitted, test, config, encoder),
+                                  by_hand.predict_proba_members(
+                                      classifier_input(test, config, encoder)))
+    # per_learner members read the flat windows: all of them, unchanged.
+    flat = mcbe(encoder_placement="per_learner")
+    np.testing.assert_array_equal(bag_input(ensemble, train, flat, None),
+                                  classifier_input(train, flat, None))
 
 
 def test_balanced_test_set_cuts_only_lk_to_the_mean_lc_count() -> None:

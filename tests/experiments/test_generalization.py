@@ -17,6 +17,7 @@ from laneintent.config import (
     TrainingConfig,
 )
 from laneintent.data.windows.io import WindowSet
+from laneintent.errors import ConfigError
 from laneintent.evaluation.summary import ensemble_proba
 from laneintent.experiments.ae_svm import (
     balanced_test_set,
@@ -54,6 +55,8 @@ SITES = {"us101": _site("us101", 0), "i80": _site("i80", 1)}
 
 @pytest.fixture(scope="module")
 def generalized() -> tuple[dict, list[tuple[str, str | None]], list[str]]:
+    # In this process (workers 1), so the calls can be recorded; tests/stages/test_generalize.py
+    # checks that two worker processes write the same file.
     calls: list[tuple[str, str | None]] = []
     lines: list[str] = []
 
@@ -61,8 +64,9 @@ def generalized() -> tuple[dict, list[tuple[str, str | None]], list[str]]:
         calls.append((site, split))
         return SITES[site][split]
 
-    report = run_generalization(load, AE, MCBE, EVALUATE, GeneralizeConfig(n_estimators=K),
-                                seed=3, progress=False, log=lines.append)
+    report = run_generalization(load, AE, MCBE, EVALUATE,
+                                GeneralizeConfig(n_estimators=K, workers=1), seed=3,
+                                progress=False, log=lines.append)
     return report, calls, lines
 
 
@@ -90,12 +94,34 @@ def test_a_test_split_target_reads_only_the_target_s_test_vehicles() -> None:
         calls.append((site, split))
         return SITES[site][split]
 
-    config = GeneralizeConfig(n_estimators=1, target_split="test")
+    config = GeneralizeConfig(n_estimators=1, target_split="test", workers=1)
     report = run_generalization(load, replace(AE, training=replace(AE.training, epochs=1)),
                                 MCBE, EVALUATE, config, seed=0, progress=False)
     assert calls == [("us101", "train"), ("i80", "test"), ("i80", "train"), ("us101", "test")]
     # Test vehicles are every 4th: 1 LCL and 1 LCR vehicle (40 windows each), 3 LK (60 -> 40).
     assert report["us101_to_i80"]["test_windows"] == {"LCL": 40, "LK": 40, "LCR": 40}
+
+
+def test_the_pair_decides_the_directions_and_their_order() -> None:
+    calls: list[tuple[str, str | None]] = []
+
+    def load(site: str, split: str | None) -> WindowSet:
+        calls.append((site, split))
+        return SITES[site][split]
+
+    config = GeneralizeConfig(n_estimators=1, target_split="test", pair=("i80", "us101"),
+                              workers=1)
+    assert config.directions == (("i80", "us101"), ("us101", "i80"))
+    report = run_generalization(load, replace(AE, training=replace(AE.training, epochs=1)),
+                                MCBE, EVALUATE, config, seed=0, progress=False)
+    assert calls == [("i80", "train"), ("us101", "test"), ("us101", "train"), ("i80", "test")]
+    assert list(report)[2:] == ["i80_to_us101", "us101_to_i80"]
+
+
+@pytest.mark.parametrize("pair", [("us101",), ("i80", "i80"), ("us101", "i80", "highd")])
+def test_a_pair_is_two_different_sites(pair: tuple[str, ...]) -> None:
+    with pytest.raises(ConfigError, match=r"generalize.pair = .*: name two different sites"):
+        GeneralizeConfig(pair=pair)
 
 
 def test_scores_equal_the_train_ae_and_train_mcbe_code_paths_by_hand(generalized) -> None:

@@ -76,3 +76,41 @@ def test_predict_proba_is_the_mean_over_hand_built_bag_members(base: BaseEstimat
     # Each bag's own subset matters: the hand-built members differ from one another.
     assert not np.allclose(members[0].predict_proba(queries), members[1].predict_proba(queries),
                            atol=1e-3)
+
+
+@pytest.mark.parametrize("random_state", [0, 7, 12345])
+def test_planned_bags_are_the_documented_bags_and_those_fit_draws(random_state: int) -> None:
+    X, y = _problem()
+    minority = np.flatnonzero(y != LK)
+    rng = check_random_state(random_state)
+    seeds = [rng.randint(SEED_BOUND) for _ in range(4)]
+    by_hand = [np.sort(np.concatenate([minority, np.random.RandomState(seed).choice(
+        np.flatnonzero(y == LK), 26, replace=False)])) for seed in seeds]
+    ensemble = MultiClassBalancingEnsemble(make_svm("linear_primal", calibration_cv=3),
+                                           n_estimators=4, random_state=random_state)
+    planned = ensemble.planned_bags(y)
+    assert [len(bag) for bag in planned] == [51 + 26] * 4
+    for bag, expected in zip(planned, by_hand, strict=True):
+        np.testing.assert_array_equal(bag, expected)
+    assert not hasattr(ensemble, "bags_")  # nothing was fitted
+    ensemble.fit(X, y)
+    for bag, fitted in zip(planned, ensemble.bags_, strict=True):
+        np.testing.assert_array_equal(bag, fitted)
+
+
+def test_rows_outside_every_bag_are_never_read_by_fit() -> None:
+    X, y = _problem()
+    ensemble = MultiClassBalancingEnsemble(make_svm("linear_primal", calibration_cv=3),
+                                           n_estimators=2, random_state=3)
+    unused = np.setdiff1d(np.arange(len(y)), np.concatenate(ensemble.planned_bags(y)))
+    assert len(unused) > 100  # 200 LK, at most 2 x 26 of them drawn
+    zeroed = X.copy()
+    zeroed[unused] = 0.0
+    full = ensemble.fit(X, y).predict_proba(X)
+    np.testing.assert_array_equal(clone(ensemble).fit(zeroed, y).predict_proba(X), full)
+
+
+def test_planned_bags_refuse_one_class() -> None:
+    ensemble = MultiClassBalancingEnsemble(n_estimators=2, random_state=0)
+    with pytest.raises(ValueError, match="at least 2 classes in y to balance; got 1"):
+        ensemble.planned_bags(np.full(10, LK))

@@ -3,7 +3,11 @@ calibrated probabilities in label order, no warnings, scikit-learn conformance."
 
 from __future__ import annotations
 
+import subprocess
+import sys
+import textwrap
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,7 +20,7 @@ from sklearn.multiclass import _ovr_decision_function
 from sklearn.svm import SVC
 from sklearn.utils.class_weight import compute_sample_weight
 from sklearn.utils.estimator_checks import parametrize_with_checks
-from threadpoolctl import threadpool_info, threadpool_limits
+from threadpoolctl import threadpool_limits
 
 import laneintent.models.svm as svm_module
 from laneintent.data.labels import CLASS_CODES
@@ -378,40 +382,62 @@ def test_primal_svc_warns_when_the_solver_does_not_converge() -> None:
     np.testing.assert_array_equal(model.n_iter_, [1])
 
 
-def _blas_threads() -> list[int]:
+_THREAD_HELPERS = """
+import numpy as np
+from threadpoolctl import threadpool_info, threadpool_limits
+import laneintent.models.svm as svm_module
+
+
+def _blas_threads():
     return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
 
 
-def _openmp_threads() -> list[int]:
+def _openmp_threads():
     return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "openmp"]
+"""
 
 
-def test_single_threaded_blas_limits_blas_only(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(svm_module, "_controllers", [])  # as in a fresh process
-    with threadpool_limits(limits=3, user_api="blas"):
-        openmp = _openmp_threads()
-        assert set(_blas_threads()) == {3}
-        for _ in range(2):  # the first call builds the controller, the second reuses it
-            with svm_module._single_threaded_blas():
-                assert set(_blas_threads()) == {1}
-                assert _openmp_threads() == openmp
+def _in_a_fresh_process(body: str) -> None:
+    """Run ``body`` (after :data:`_THREAD_HELPERS`) in a new interpreter; its asserts must hold.
+
+    Thread pools are process state: a library another test loaded (libsumo brings its own
+    OpenMP-threaded OpenBLAS and libgomp) would change what these tests see.
+    """
+    code = _THREAD_HELPERS + textwrap.dedent(body)
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            cwd=Path(__file__).resolve().parents[2])
+    assert result.returncode == 0, result.stderr
+
+
+def test_single_threaded_blas_limits_blas_only() -> None:
+    _in_a_fresh_process("""
+        import torch  # its OpenMP pool must stay as it is
+        with threadpool_limits(limits=3, user_api="blas"):
+            openmp = _openmp_threads()
             assert set(_blas_threads()) == {3}
+            for _ in range(2):  # the first call builds the controller, the second reuses it
+                with svm_module._single_threaded_blas():
+                    assert set(_blas_threads()) == {1}
+                    assert _openmp_threads() == openmp
+                assert set(_blas_threads()) == {3}
+    """)
 
 
 @pytest.mark.parametrize(("n_rows", "threads"), [(1_000, 1), (1_000_000, 1), (1_000_001, 3)])
-def test_primal_svc_runs_blas_single_threaded_up_to_2m_values(
-        monkeypatch: pytest.MonkeyPatch, n_rows: int, threads: int) -> None:
-    seen = []
+def test_primal_svc_runs_blas_single_threaded_up_to_2m_values(n_rows: int, threads: int) -> None:
+    _in_a_fresh_process(f"""
+        seen = []
 
-    def solver(Xp, yp, C, **kwargs):  # type: ignore[no-untyped-def]
-        seen.append(_blas_threads())
-        return np.zeros(Xp.shape[1]), 0.0, 1, True
+        def solver(Xp, yp, C, **kwargs):
+            seen.append(_blas_threads())
+            return np.zeros(Xp.shape[1]), 0.0, 1, True
 
-    monkeypatch.setattr(svm_module, "fit_squared_hinge", solver)
-    X = np.zeros((n_rows, 2))  # 2 values per row: 2,000,000 values at 1,000,000 rows
-    with threadpool_limits(limits=3, user_api="blas"):
-        PrimalLinearSVC().fit(X, np.arange(n_rows) % 2)
-    assert len(seen) == 1 and set(seen[0]) == {threads}
+        svm_module.fit_squared_hinge = solver
+        X = np.zeros(({n_rows}, 2))  # 2 values per row: 2,000,000 values at 1,000,000 rows
+        with threadpool_limits(limits=3, user_api="blas"):
+            svm_module.PrimalLinearSVC().fit(X, np.arange({n_rows}) % 2)
+        assert len(seen) == 1 and set(seen[0]) == {{{threads}}}, seen
+    """)
 
 
 # --- One-vs-one votes: ties and exact zeros ------------------------------------------------

@@ -80,11 +80,16 @@ def test_writes_both_metrics_files_deterministically(tmp_path: Path) -> None:
     report = build_report(source="sim", baselines=baselines, imbalance=imbalance)
     assert "| SP-LSTM | ours |" in report and "| MCBE (3) |" in report
 
+    # The same parts one after the other in this process (workers 1, default 2 processes).
+    sequential = yaml.safe_load(params.read_text())
+    sequential["baselines"]["workers"] = 1
+    params.write_text(yaml.safe_dump(sequential))
     again = tmp_path / "again"
     again.mkdir()
     result, baselines_again, imbalance_again = invoke(again, windows, params)
     assert result.exit_code == 0, result.output
-    # Timings live in their own file, so the tracked metrics are byte-identical between runs.
+    # Timings live in their own file, so the tracked metrics are byte-identical between runs,
+    # whether the parts ran in worker processes or here.
     assert baselines_again.read_bytes() == baselines_path.read_bytes()
     assert imbalance_again.read_bytes() == imbalance_path.read_bytes()
     assert "fit_s" not in baselines_path.read_text() + imbalance_path.read_text()

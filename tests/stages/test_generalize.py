@@ -58,16 +58,24 @@ def test_both_directions_with_and_without_static_features(tmp_path: Path) -> Non
         # The lateral signal is the same on both sites: the models transfer.
         assert results[f"AE-SVM{K}*"]["accuracy"] > 0.6
 
+    # Both directions one after the other in this process: the same file, byte for byte.
+    sequential = tmp_path / "sequential.yaml"
+    tiny.write_params(sequential, generalize={"n_estimators": K, "workers": 1})
+    again = tmp_path / "generalize-sequential.json"
+    result = generalize(windows, again, sequential)
+    assert result.exit_code == 0, result.output
+    assert again.read_bytes() == metrics.read_bytes()
 
-def test_one_site_is_refused(tmp_path: Path) -> None:
+
+def test_a_pair_outside_the_sites_is_skipped_with_the_reason(tmp_path: Path) -> None:
     windows = tiny.write_windows(tmp_path / "windows")
     params = tiny.write_params(tmp_path / "params.yaml", base={"sites": ["us101"]})
     metrics = tmp_path / "generalize.json"
     result = generalize(windows, metrics, params)
-    assert result.exit_code == 1
-    assert tiny.last_error_line(result) == (
-        "error: params: base.sites: generalize needs both us101 and i80")
-    assert not metrics.exists()
+    assert result.exit_code == 0, result.output
+    assert json.loads(metrics.read_text()) == {
+        "n_estimators": 5, "target_split": "all",
+        "skipped": "generalize.pair ['us101', 'i80']: i80 not in base.sites ['us101']"}
 
 
 def test_bad_target_split_names_the_key(tmp_path: Path) -> None:

@@ -9,7 +9,8 @@ is allowed. Ranges live in field metadata: ``min``/``max`` (inclusive), ``gt``/`
 Everything is imported from here; the submodules are :mod:`~laneintent.config.validation` (the
 parser), :mod:`~laneintent.config.data` (``download``, ``preprocess``),
 :mod:`~laneintent.config.models` (``train_ae``, ``mcbe``, ``baselines``),
-:mod:`~laneintent.config.evaluation` (``evaluate``, ``generalize``, ``transfer``) and
+:mod:`~laneintent.config.evaluation` (``evaluate``, ``generalize``, ``transfer``),
+:mod:`~laneintent.config.live` (``live``) and
 :mod:`~laneintent.config.sections` (``base`` and the table of sections).
 """
 
@@ -26,6 +27,7 @@ from laneintent.config.evaluation import (
     GeneralizeConfig,
     TransferConfig,
 )
+from laneintent.config.live import LiveConfig
 from laneintent.config.models import (
     AETrainConfig,
     AutoencoderConfig,
@@ -61,6 +63,7 @@ __all__ = [
     "EvaluateConfig",
     "GeneralizeConfig",
     "ImbalanceConfig",
+    "LiveConfig",
     "MCBEConfig",
     "MLPHeadConfig",
     "PerLearnerConfig",

@@ -58,7 +58,7 @@ class SimConfig:
     of the true one.
     """
 
-    duration_s: float = field(default=200.0, metadata=limits(gt=0, max=3600))
+    duration_s: float = field(default=600.0, metadata=limits(gt=0, max=3600))
     warmup_s: float = field(default=60.0, metadata=limits(min=0, max=3600))
     demand_veh_per_h: tuple[float, ...] = field(
         default=(6000.0, 7000.0, 8000.0), metadata=limits(gt=0, max=20000)
@@ -133,14 +133,55 @@ class PortalConfig:
 
 
 @dataclass(frozen=True)
-class DownloadConfig:
-    """``download`` stage: where trajectories come from and how they are made."""
+class HighDConfig:
+    """highD recordings (site ``highd``; :mod:`laneintent.data.sources.highd`).
 
-    source: Literal["sim", "ngsim", "local"] = "sim"
+    ``recordings``: the highD recording ids to convert (``[1, 2, ...]``, the ``XX`` of
+    ``XX_tracks.csv``), or ``"all"`` found in the directory. ``path``: the directory with the
+    ``XX_tracks.csv``, ``XX_tracksMeta.csv``, ``XX_recordingMeta.csv`` files when
+    ``download.source`` is not ``highd`` (e.g. NGSIM sites from ``local`` and ``highd`` beside
+    them for the NGSIM <-> highD generalization study); with ``source: highd`` it defaults to
+    ``download.path``.
+    """
+
+    recordings: tuple[int, ...] | Literal["all"] = field(default="all",
+                                                          metadata=limits(min=1, max=999))
     path: str = ""
-    """``local`` source: a directory or file with the original NGSIM files or portal CSV."""
+
+    def __post_init__(self) -> None:
+        if isinstance(self.recordings, tuple):
+            if not self.recordings:
+                raise ConfigError("params: download.highd.recordings = []: name at least one "
+                                  'recording id, or "all"')
+            repeated = sorted({r for r in self.recordings if self.recordings.count(r) > 1})
+            if repeated:
+                raise ConfigError(f"params: download.highd.recordings = "
+                                  f"{list(self.recordings)}: {repeated[0]} listed twice")
+
+
+@dataclass(frozen=True)
+class DownloadConfig:
+    """``download`` stage: where trajectories come from and how they are made.
+
+    ``source`` serves the NGSIM sites ``us101`` / ``i80`` (``sim``, ``ngsim``, ``local``); the
+    site ``highd`` is always read from highD files (``highd``). ``source: highd`` takes them
+    from ``path`` and allows only the site ``highd``.
+    """
+
+    source: Literal["sim", "ngsim", "local", "highd"] = "sim"
+    path: str = ""
+    """``local`` source: a directory or file with the original NGSIM files or portal CSV;
+    ``highd`` source: the directory of the highD CSV files."""
     sim: SimConfig = field(default_factory=SimConfig)
     portal: PortalConfig = field(default_factory=PortalConfig)
+    highd: HighDConfig = field(default_factory=HighDConfig)
+
+    @property
+    def highd_path(self) -> str:
+        """The directory of the highD files: ``highd.path``, else ``path`` for ``source: highd``."""
+        if self.highd.path:
+            return self.highd.path
+        return self.path if self.source == "highd" else ""
 
 
 

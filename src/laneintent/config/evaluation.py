@@ -5,7 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from laneintent.config.validation import limits
+from laneintent.config.validation import limits, performance_limits
+from laneintent.errors import ConfigError
 
 # ---------------------------------------------------------------------------------------------
 # evaluate / generalize
@@ -43,10 +44,29 @@ class GeneralizeConfig:
     and without the static features (AE-SVM5★ / AE-SVM5); its first member alone is the
     single-learner AE-SVM★ / AE-SVM. The target site's windows (``target_split``: all its
     windows, or only its test vehicles) are balanced like the evaluate stage's test set.
+    ``pair``: the two sites, trained on one and scored on the other both ways (both must be in
+    ``base.sites``; e.g. ``[us101, highd]`` for NGSIM ↔ highD).
+    ``threads``: torch and BLAS threads of each direction (0 = the libraries' defaults);
+    ``workers``: 2 runs the two directions side by side in two processes (each holding its
+    own windows), 1 one after the other; the results are the same.
     """
 
     n_estimators: int = field(default=5, metadata=limits(min=1, max=1000))
     target_split: Literal["all", "test"] = "all"
+    pair: tuple[Literal["us101", "i80", "highd"], ...] = ("us101", "i80")
+    threads: int = field(default=1, metadata=limits(min=0, max=1024))
+    workers: int = field(default=2, metadata=performance_limits(min=1, max=2))
+
+    def __post_init__(self) -> None:
+        if len(self.pair) != 2 or self.pair[0] == self.pair[1]:
+            raise ConfigError(f"params: generalize.pair = {list(self.pair)}: name two "
+                              "different sites")
+
+    @property
+    def directions(self) -> tuple[tuple[str, str], tuple[str, str]]:
+        """(source, target) both ways, the first site of ``pair`` first."""
+        first, second = self.pair
+        return (first, second), (second, first)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -247,7 +247,9 @@ class BaselinesConfig:
     section's. ``threads``: CPU threads of torch and of BLAS (0 = the libraries' defaults);
     the networks and SVM problems here are small, and on a busy 2-core machine one thread
     trained the SP-LSTM 7x and a small autoencoder 100x faster than two, whose threads spin
-    waiting for each other.
+    waiting for each other. ``workers``: 2 runs the protocol and the comparators side by side
+    in two processes (each reading the windows: twice the memory), 1 one after the other here;
+    the results are the same.
 
     Defaults are small so the stage takes about 2 minutes on 2 CPU cores with the default
     simulated data. Paper sizes: ``encoder.embedding`` 512, ``training.epochs`` and
@@ -270,3 +272,4 @@ class BaselinesConfig:
     svm: SVMConfig = field(default_factory=SVMConfig)
     imbalance: ImbalanceConfig = field(default_factory=ImbalanceConfig)
     threads: int = field(default=1, metadata=limits(min=0, max=1024))
+    workers: int = field(default=2, metadata=performance_limits(min=1, max=2))

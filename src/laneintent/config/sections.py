@@ -10,6 +10,7 @@ from typing import Any, Literal
 
 from laneintent.config.data import DownloadConfig, PreprocessConfig
 from laneintent.config.evaluation import EvaluateConfig, GeneralizeConfig, TransferConfig
+from laneintent.config.live import LiveConfig
 from laneintent.config.models import AETrainConfig, BaselinesConfig, MCBEConfig
 from laneintent.config.validation import PERFORMANCE_ONLY, limits
 from laneintent.errors import ConfigError
@@ -23,11 +24,12 @@ class BaseConfig:
     """Shared settings. ``seed`` fans out to every random choice of every stage."""
 
     seed: int = field(default=0, metadata=limits(min=0))
-    sites: tuple[Literal["us101", "i80"], ...] = ("us101", "i80")
+    sites: tuple[Literal["us101", "i80", "highd"], ...] = ("us101", "i80")
 
     def __post_init__(self) -> None:
         if not self.sites:
-            raise ConfigError("params: base.sites = []: name at least one site (us101, i80)")
+            raise ConfigError("params: base.sites = []: name at least one site "
+                              "(us101, i80, highd)")
         repeated = sorted({site for site in self.sites if self.sites.count(site) > 1})
         if repeated:
             raise ConfigError(f"params: base.sites = {list(self.sites)}: "
@@ -45,6 +47,7 @@ SECTIONS: dict[str, type] = {
     "generalize": GeneralizeConfig,
     "baselines": BaselinesConfig,
     "transfer": TransferConfig,
+    "live": LiveConfig,
 }
 """Every ``params.yaml`` section and its config class."""
 

@@ -39,19 +39,36 @@ def tracking_noise(track_start: np.ndarray, n_rows: int, std: float,
     width = int(lengths.max())
     padded = np.zeros((len(lengths), width))
     if std > 0:
-        sigma_frames = correlation_s / np.sqrt(2.0) / FRAME_PERIOD_S
-        half = max(1, int(np.ceil(NOISE_KERNEL_SPAN * sigma_frames)))
-        offsets = np.arange(-half, half + 1)
-        kernel = np.exp(-0.5 * (offsets / sigma_frames) ** 2)
-        kernel /= np.sqrt(np.sum(kernel**2))
+        kernel = noise_kernel(correlation_s)
+        half = len(kernel) // 2
         white = rng.standard_normal((len(lengths), width + 2 * half))
-        factor = np.exp(amplitude_spread * rng.standard_normal((len(lengths), 1))
-                        - amplitude_spread**2)
+        factor = amplitude_factor(amplitude_spread, rng.standard_normal((len(lengths), 1)))
         padded += std * factor * fftconvolve(white, kernel[None, :], mode="valid", axes=1)
     if jitter_std > 0:
         padded += jitter_std * rng.standard_normal((len(lengths), width))
     mask = np.arange(width)[None, :] < lengths[:, None]
     return padded[mask]
+
+
+def noise_kernel(correlation_s: float) -> np.ndarray:
+    """The smoothing kernel of :func:`tracking_noise`, shape ``(2 h + 1,)``, unit energy.
+
+    A Gaussian of standard deviation ``correlation_s / sqrt(2)`` over
+    ``±NOISE_KERNEL_SPAN`` of its standard deviations: white noise convolved with it has unit
+    variance and autocorrelation ``exp(-lag**2 / (2 correlation_s**2))``.
+    """
+    sigma_frames = correlation_s / np.sqrt(2.0) / FRAME_PERIOD_S
+    half = max(1, int(np.ceil(NOISE_KERNEL_SPAN * sigma_frames)))
+    offsets = np.arange(-half, half + 1)
+    kernel = np.exp(-0.5 * (offsets / sigma_frames) ** 2)
+    kernel /= np.sqrt(np.sum(kernel**2))
+    return kernel
+
+
+def amplitude_factor(amplitude_spread: float, z: np.ndarray) -> np.ndarray:
+    """Per-track scale ``exp(s z - s**2)`` of the smooth noise (``E[factor**2] = 1``), from
+    standard normal draws ``z``; see :func:`tracking_noise`."""
+    return np.exp(amplitude_spread * z - amplitude_spread**2)
 
 
 def track_starts(track: np.ndarray) -> np.ndarray:

@@ -10,12 +10,20 @@ for the real recordings; :func:`sim_geometry` is the idealised layout the SUMO n
 from (same lane count, lane widths 3.35 m / 3.7 m, same auxiliary / merge spans). ``download``
 writes the geometry of the data it produced next to the data (``geometry.json``), so that
 ``preprocess`` always uses the borders the trajectories were measured against.
+
+highD (``download.source = highd``, :mod:`laneintent.data.sources.highd`) is one site,
+:data:`HIGHD_SITE`, whose recordings are the highD recordings' carriageways (``01_upper``,
+``01_lower``, ...). Their lanes differ from recording to recording (2 or 3 lanes per direction,
+measured markings), so each carries its own geometry, :func:`lane_geometry`, written beside its
+trajectories as ``<recording>.geometry.json`` (:func:`recording_geometry_path`); a recording
+without one uses the site's ``geometry.json`` (:func:`geometry_for_recording`).
 """
 
 from __future__ import annotations
 
 import json
 from dataclasses import asdict, dataclass
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +31,13 @@ import numpy as np
 from laneintent.errors import DataError
 
 SITES = ("us101", "i80")
-"""Site keys, in the order used throughout."""
+"""The NGSIM site keys, in the order used throughout (simulation seeds index into it)."""
+
+HIGHD_SITE = "highd"
+"""The site key of highD data: every highD carriageway is a recording of this one site."""
+
+ALL_SITES = (*SITES, HIGHD_SITE)
+"""Every site ``base.sites`` accepts."""
 
 NGSIM_LOCATION = {"us101": "us-101", "i80": "i-80"}
 """The portal's ``location`` value per site."""
@@ -172,3 +186,32 @@ def sim_geometry(site: str) -> SiteGeometry:
         borders = [left_edge + width * k for k in range(n + 1)]
         return _build("i80", I80_LENGTH, borders, {}, [(7, 0.0, I80_MERGE_SPAN[1])], width)
     raise ValueError(f"unknown site {site!r}; expected one of {SITES}")
+
+
+def lane_geometry(site: str, borders: list[float] | tuple[float, ...],
+                  length: float) -> SiteGeometry:
+    """Plain mainline lanes between ``borders`` (m from the left road edge, increasing), all
+    present over ``local_y`` 0..``length``: lane 1 between ``borders[0]`` and ``borders[1]``.
+
+    The geometry of a highD carriageway (no ramps, no auxiliary lanes in the recorded section).
+    """
+    if len(borders) < 2 or any(left >= right for left, right in pairwise(borders)):
+        raise ValueError(f"{site}: lane borders must be at least two increasing values, "
+                         f"got {list(borders)}")
+    return _build(site, float(length), [float(b) for b in borders], {}, [], 0.0)
+
+
+def recording_geometry_path(trajectories: str | Path) -> Path:
+    """Where the own geometry of the recording ``<site>/<recording>.parquet`` lies:
+    ``<site>/<recording>.geometry.json``."""
+    path = Path(trajectories)
+    return path.with_name(f"{path.stem}.geometry.json")
+
+
+def geometry_for_recording(trajectories: str | Path) -> SiteGeometry:
+    """The geometry of one trajectory file: its own (:func:`recording_geometry_path`) if it has
+    one, else the site's ``geometry.json`` beside it."""
+    own = recording_geometry_path(trajectories)
+    if own.is_file():
+        return SiteGeometry.from_json(own)
+    return SiteGeometry.from_json(Path(trajectories).parent / "geometry.json")

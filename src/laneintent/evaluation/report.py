@@ -26,6 +26,10 @@ def _data_statement(source: str) -> str:
                 "through the same parser), not from the real NGSIM recordings. They test the "
                 "pipeline; they do not reproduce the paper's results. Run with "
                 "`download.source=ngsim` (see README) for the real comparison.")
+    if source == "highd":
+        return ("**The data is highD** (German highways, drone video; source `highd`), not the "
+                "paper's NGSIM US-101 and I-80: the paper's figures are a reference, not a "
+                "like-for-like comparison.")
     return ("**The data is the real NGSIM US-101 and I-80 trajectory data** "
             f"(source `{source}`).")
 
@@ -33,11 +37,16 @@ def _data_statement(source: str) -> str:
 def _distribution(preprocess: Mapping[str, Any]) -> list[str]:
     lines = ["## Distribution of maneuvers (paper Table \"Distribution of maneuvers\")", "",
              "| site | | LCL | LCR | LK |", "|---|---|---|---|---|"]
-    for site, theirs in paper.DISTRIBUTION.items():
-        total = sum(theirs.values())
-        cells = [f"{theirs[c]} ({100 * theirs[c] / total:.1f} %)" for c in ("LCL", "LCR", "LK")]
-        lines.append(f"| {site} | paper | " + " | ".join(cells) + " |")
-        ours = preprocess.get("sites", {}).get(site)
+    sites = preprocess.get("sites", {})
+    # The paper's sites first; ours beyond them (highd) get an "ours" row only.
+    for site in [*paper.DISTRIBUTION, *(s for s in sites if s not in paper.DISTRIBUTION)]:
+        theirs = paper.DISTRIBUTION.get(site)
+        if theirs:
+            total = sum(theirs.values())
+            cells = [f"{theirs[c]} ({100 * theirs[c] / total:.1f} %)"
+                     for c in ("LCL", "LCR", "LK")]
+            lines.append(f"| {site} | paper | " + " | ".join(cells) + " |")
+        ours = sites.get(site)
         if ours:
             counts = ours["windows"]
             n = max(sum(counts[c] for c in ("LCL", "LCR", "LK")), 1)
@@ -83,23 +92,40 @@ def _detection(evaluate: Mapping[str, Any]) -> list[str]:
 
 
 def _generalization(generalize: Mapping[str, Any]) -> list[str]:
+    if "skipped" in generalize:
+        return ["## Generalization", "", f"Skipped: {generalize['skipped']}.", ""]
     titles = {"us101_to_i80": "US-101 model on I80 data", "i80_to_us101":
               "I80 model on US-101 data"}
     lines: list[str] = []
     for direction, title in titles.items():
-        ours_all = generalize.get(direction, {})
-        lines += [f"## {title} (paper Table \"{title}\")", "",
-                  "| model | | P LCL | P LK | P LCR | R LCL | R LK | R LCR | Acc |",
-                  "|---" * 9 + "|"]
-        for model, theirs in paper.GENERALIZATION[direction].items():
-            for who, values in (("paper", theirs), ("ours", ours_all.get(model))):
-                if values is None:
-                    continue
-                cells = [_f(values["precision"][c]) for c in CLASS_NAMES]
-                cells += [_f(values["recall"][c]) for c in CLASS_NAMES]
-                cells.append(_f(values["accuracy"]))
-                lines.append(f"| {model} | {who} | " + " | ".join(cells) + " |")
-        lines.append("")
+        if direction not in generalize:
+            continue
+        lines += _generalization_table(f"{title} (paper Table \"{title}\")",
+                                       paper.GENERALIZATION[direction], generalize[direction])
+    # Other pairs (generalize.pair, e.g. NGSIM <-> highD): ours only.
+    for direction, results in generalize.items():
+        if direction in titles or not isinstance(results, Mapping):
+            continue
+        source, _, target = direction.partition("_to_")
+        models = {name: None for name in results if name != "test_windows"}
+        lines += _generalization_table(f"{source} model on {target} data", models, results)
+    return lines
+
+
+def _generalization_table(title: str, papers: Mapping[str, Any],
+                          ours_all: Mapping[str, Any]) -> list[str]:
+    lines = [f"## {title}", "",
+             "| model | | P LCL | P LK | P LCR | R LCL | R LK | R LCR | Acc |",
+             "|---" * 9 + "|"]
+    for model, theirs in papers.items():
+        for who, values in (("paper", theirs), ("ours", ours_all.get(model))):
+            if values is None:
+                continue
+            cells = [_f(values["precision"][c]) for c in CLASS_NAMES]
+            cells += [_f(values["recall"][c]) for c in CLASS_NAMES]
+            cells.append(_f(values["accuracy"]))
+            lines.append(f"| {model} | {who} | " + " | ".join(cells) + " |")
+    lines.append("")
     return lines
 
 
@@ -178,7 +204,10 @@ def _transfer(transfer: Mapping[str, Any], evaluate: Mapping[str, Any] | None) -
 
 
 def _fidelity(fidelity: Mapping[str, Any]) -> list[str]:
-    lines = ["## Simulation fidelity: what the classifier reads (metrics/fidelity.json)", "",
+    site = fidelity.get("compared_site", "us101")
+    title = ("Simulation fidelity" if site == "us101"
+             else f"Training data ({site}) against the real US-101 sample")
+    lines = [f"## {title}: what the classifier reads (metrics/fidelity.json)", "",
              "| measure | n sim | n real | sim p50 | real p50 | sim p90 | real p90 "
              "| Wasserstein-1 | KS |", "|---" * 9 + "|"]
     for name, m in fidelity["measures"].items():

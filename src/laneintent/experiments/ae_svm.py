@@ -86,7 +86,27 @@ def fit_ensemble(windows: WindowSet, mcbe: MCBEConfig, ae: AETrainConfig,
     ``per_learner.warm_start``."""
     ensemble = make_mcbe(mcbe, ae, random_state=int(rng_for(seed, "mcbe").integers(2**31 - 1)),
                          warm_start=None if warm_start is None else str(warm_start))
-    return ensemble.fit(classifier_input(windows, mcbe, encoder), windows.labels)
+    return ensemble.fit(bag_input(ensemble, windows, mcbe, encoder), windows.labels)
+
+
+def bag_input(ensemble: MultiClassBalancingEnsemble, windows: WindowSet, mcbe: MCBEConfig,
+              encoder: SequenceEncoder | None) -> np.ndarray:
+    """:func:`classifier_input` of the rows in some bag of ``ensemble`` (unfitted, int seed);
+    the other rows stay zero.
+
+    ``fit`` reads only bag rows, and the bags hold every minority window but a fraction of
+    the LK ones (5 members: about a third of the training windows), so the ``shared``
+    placement encodes only those. ``per_learner`` input is the flat rows, built whole.
+    """
+    if mcbe.encoder_placement != "shared":
+        return classifier_input(windows, mcbe, encoder)
+    used = np.unique(np.concatenate(ensemble.planned_bags(windows.labels)))
+    if len(used) == len(windows):
+        return classifier_input(windows, mcbe, encoder)
+    encoded = classifier_input(windows.take(used), mcbe, encoder)
+    rows = np.zeros((len(windows), encoded.shape[1]), dtype=encoded.dtype)
+    rows[used] = encoded
+    return rows
 
 
 def member_probabilities(ensemble: MultiClassBalancingEnsemble, windows: WindowSet,

@@ -14,6 +14,7 @@ from __future__ import annotations
 import tempfile
 from collections.abc import Callable
 from dataclasses import replace
+from functools import partial
 from pathlib import Path
 
 from laneintent.config import AETrainConfig, EvaluateConfig, GeneralizeConfig, MCBEConfig
@@ -25,12 +26,14 @@ from laneintent.experiments.ae_svm import (
     member_probabilities,
     shared_encoder,
 )
+from laneintent.experiments.parallel import run_parts
 from laneintent.experiments.shared_ae import train_autoencoder
 from laneintent.models.checkpoints import save_autoencoder
 from laneintent.models.encoder import SequenceEncoder
 
 DIRECTIONS: tuple[tuple[str, str], ...] = (("us101", "i80"), ("i80", "us101"))
-"""(source, target) site pairs, in the order they are run and reported."""
+"""(source, target) site pairs of the paper, in the order they are run and reported (the
+default ``generalize.pair``)."""
 
 Log = Callable[[str], None]
 LoadWindows = Callable[[str, str | None], WindowSet]
@@ -111,26 +114,44 @@ def _score_static_setting(results: dict[str, object], train: WindowSet, test: Wi
             log(f"{label} {name}: accuracy {summary['multiclass']['accuracy']:.3f}")
 
 
+def score_direction(load: LoadWindows, source: str, target: str, ae: AETrainConfig,
+                    mcbe: MCBEConfig, evaluate: EvaluateConfig, config: GeneralizeConfig,
+                    seed: int, *, progress: bool = True,
+                    log: Log | None = None) -> dict[str, object]:
+    """One direction of :func:`run_generalization`: ``source`` training windows → ``target``.
+
+    The target's windows are all of them or its test vehicles' (``config.target_split``),
+    balanced with the purpose ``generalize-<target>``.
+    """
+    split = None if config.target_split == "all" else "test"
+    train = load(source, "train")
+    test = balanced_test_set(load(target, split), seed, f"generalize-{target}")
+    return cross_site_scores(train, test, ae, mcbe, evaluate, config.n_estimators, seed,
+                             progress=progress, log=log, label=f"generalize {source}→{target}")
+
+
 def run_generalization(load: LoadWindows, ae: AETrainConfig, mcbe: MCBEConfig,
                        evaluate: EvaluateConfig, config: GeneralizeConfig, seed: int, *,
                        progress: bool = True, log: Log | None = None) -> dict[str, object]:
-    """Both :data:`DIRECTIONS`, each scored by :func:`cross_site_scores`.
+    """Both directions of ``config.pair`` (:data:`DIRECTIONS` by default), each scored by
+    :func:`score_direction`.
 
-    ``load`` reads one site's windows (:data:`LoadWindows`), called per direction so that only
-    one direction's windows are in memory at a time. The target's windows are all of them or
-    its test vehicles' (``config.target_split``), balanced with the purpose
-    ``generalize-<target>``.
+    The directions run side by side in ``config.workers`` processes with ``config.threads``
+    threads each (:func:`laneintent.experiments.parallel.run_parts`; ``load`` and ``log`` must
+    then be picklable, e.g. module-level functions or their :func:`functools.partial`), or one
+    after the other here with ``workers`` 1. ``load`` reads one site's windows
+    (:data:`LoadWindows`) inside its direction, so that a process holds one direction's windows
+    only. The progress bar is shown with one worker only.
 
     Returns what ``metrics/generalize.json`` holds: ``n_estimators``, ``target_split`` and
     ``<source>_to_<target>`` per direction.
     """
+    parts = [partial(score_direction, load, source, target, ae, mcbe, evaluate, config, seed,
+                     progress=progress and config.workers == 1, log=log)
+             for source, target in config.directions]
+    results = run_parts(parts, workers=config.workers, threads=config.threads)
     report: dict[str, object] = {"n_estimators": config.n_estimators,
                                  "target_split": config.target_split}
-    split = None if config.target_split == "all" else "test"
-    for source, target in DIRECTIONS:
-        train = load(source, "train")
-        test = balanced_test_set(load(target, split), seed, f"generalize-{target}")
-        report[f"{source}_to_{target}"] = cross_site_scores(
-            train, test, ae, mcbe, evaluate, config.n_estimators, seed, progress=progress,
-            log=log, label=f"generalize {source}→{target}")
+    for (source, target), result in zip(config.directions, results, strict=True):
+        report[f"{source}_to_{target}"] = result
     return report

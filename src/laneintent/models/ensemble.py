@@ -194,29 +194,70 @@ class MultiClassBalancingEnsemble(ClassifierMixin, BaseEstimator):
         majority = int(np.argmax(self.class_counts_))
         self.majority_class_ = self.classes_[majority]
         self.n_majority_per_bag_ = balanced_bag_size(self.class_counts_)
-        minority_index = np.flatnonzero(y_index != majority)
-        majority_index = np.flatnonzero(y_index == majority)
 
         self.estimator_ = (
             _default_estimator() if self.estimator is None else clone(self.estimator)
         )
-        rng = check_random_state(self.random_state)
-        # One draw per member, sequentially: member i depends only on the first i+1 draws.
-        self.member_seeds_ = np.array(
-            [rng.randint(_MAX_SEED) for _ in range(self.n_estimators)], dtype=np.int64
-        )
+        self.member_seeds_, draws = self._draw_bags(y_index)
         self.bags_ = []
         jobs = []
-        for seed in self.member_seeds_:
-            member_rng = np.random.RandomState(int(seed))
-            chosen = member_rng.choice(majority_index, self.n_majority_per_bag_, replace=False)
-            bag = np.sort(np.concatenate([minority_index, chosen]))
+        for bag, member_rng in draws:
             self.bags_.append(bag)
             member = clone(self.estimator_)
             _set_random_states(member, member_rng)
             jobs.append(delayed(_fit_member)(member, X, y, bag))
         self.estimators_ = Parallel(n_jobs=self.n_jobs, verbose=self.verbose)(jobs)
         return self
+
+    def _draw_bags(
+        self, y_index: np.ndarray
+    ) -> tuple[np.ndarray, list[tuple[np.ndarray, np.random.RandomState]]]:
+        """Member seeds and, per member, its bag and its random state after the draw.
+
+        ``y_index``: class positions ``(n_samples,)``. The one place bags are drawn, for
+        :meth:`fit` and :meth:`planned_bags`.
+        """
+        counts = np.bincount(y_index)
+        majority = int(np.argmax(counts))
+        n_majority = balanced_bag_size(counts)
+        minority_index = np.flatnonzero(y_index != majority)
+        majority_index = np.flatnonzero(y_index == majority)
+        rng = check_random_state(self.random_state)
+        # One draw per member, sequentially: member i depends only on the first i+1 draws.
+        seeds = np.array(
+            [rng.randint(_MAX_SEED) for _ in range(self.n_estimators)], dtype=np.int64
+        )
+        draws = []
+        for seed in seeds:
+            member_rng = np.random.RandomState(int(seed))
+            chosen = member_rng.choice(majority_index, n_majority, replace=False)
+            draws.append((np.sort(np.concatenate([minority_index, chosen])), member_rng))
+        return seeds, draws
+
+    def planned_bags(self, y: Any) -> list[np.ndarray]:
+        """The bags :meth:`fit` draws for the labels ``y``, without fitting anything.
+
+        Equal to ``bags_`` after ``fit(X, y)`` for any ``X`` when ``random_state`` is an int
+        (``None`` or a ``RandomState`` draws anew each call). Lets a caller compute costly
+        features only for the rows some member will see: no other row of ``X`` is read by
+        ``fit``.
+
+        Parameters
+        ----------
+        y : array-like of shape (n_samples,)
+
+        Returns
+        -------
+        list of ndarray
+            ``n_estimators`` sorted row positions into ``y``.
+        """
+        y = np.asarray(y)
+        check_classification_targets(y)
+        classes, y_index = np.unique(y, return_inverse=True)
+        if len(classes) < 2:
+            raise ValueError(f"{type(self).__name__} needs at least 2 classes in y to balance; "
+                             f"got {len(classes)}")
+        return [bag for bag, _ in self._draw_bags(y_index)[1]]
 
     def _n_members(self, n_members: int | None) -> int:
         total = len(self.estimators_)

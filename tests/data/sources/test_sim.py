@@ -14,7 +14,12 @@ from laneintent.config import SimConfig, parse_section
 from laneintent.data.lanechanges import LEFT, RIGHT, find_lane_changes
 from laneintent.data.schema import TRAJECTORY_SCHEMA, validate_trajectories
 from laneintent.data.sites import RECORDINGS, US101_AUX_SPAN, sim_geometry
-from laneintent.data.sources.sim import find_sumo_binary, recording_seeds, simulate_site
+from laneintent.data.sources.sim import (
+    Simulations,
+    find_sumo_binary,
+    recording_seeds,
+    simulate_site,
+)
 from laneintent.data.sources.sim_fcd import lane_ids_from_position
 from laneintent.data.sources.sumo_network import (
     SPEED_LIMIT_M_S,
@@ -246,3 +251,25 @@ def test_same_seed_same_tables_other_seed_other_tables(tmp_path: Path) -> None:
     assert all(a.equals(b) for a, b in zip(first, again, strict=True))
     assert not any(a.equals(c) for a, c in zip(first, other, strict=True))
 
+
+
+@pytest.mark.slow
+def test_sites_sharing_one_pool_give_the_tables_of_one_site_at_a_time(tmp_path: Path) -> None:
+    config = replace(SCENE, duration_s=10.0, warmup_s=10.0, parallel_runs=2)
+    alone = {site: [r.table for r in simulate_site(site, config, seed=5,
+                                                   workdir=tmp_path / f"alone-{site}")]
+             for site in ("us101", "i80")}
+    simulations = Simulations(config, seed=5)
+    for site in ("i80", "us101"):  # the other site order, and heavy runs of both first
+        simulations.add_site(site, tmp_path / f"shared-{site}")
+    with simulations:
+        shared = {site: list(simulations.recordings(site)) for site in ("us101", "i80")}
+    for site, tables in alone.items():
+        assert [r.recording for r in shared[site]] == list(RECORDINGS[site])
+        assert all(a.equals(b.table) for a, b in zip(tables, shared[site], strict=True))
+
+
+def test_reading_a_site_outside_the_context_is_refused() -> None:
+    simulations = Simulations(SCENE, seed=0)
+    with pytest.raises(RuntimeError, match="enter the Simulations context"):
+        next(simulations.ngsim_rows("us101"))

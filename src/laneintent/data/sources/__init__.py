@@ -9,8 +9,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import pyarrow as pa
+
+if TYPE_CHECKING:
+    from laneintent.data.sites import SiteGeometry
 
 
 @dataclass(frozen=True)
@@ -19,7 +23,8 @@ class Recording:
 
     ``repairs`` counts what the normaliser fixed (e.g. ``duplicate_rows_dropped``);
     ``figures`` carries source-specific numbers for ``metrics/download.json`` (e.g. the
-    simulation's wall time).
+    simulation's wall time). ``geometry``: the recording's own road geometry where its site has
+    none common to all recordings (highD carriageways), else ``None``.
     """
 
     site: str
@@ -27,3 +32,4 @@ class Recording:
     table: pa.Table
     repairs: Mapping[str, int] = field(default_factory=dict)
     figures: Mapping[str, float] = field(default_factory=dict)
+    geometry: SiteGeometry | None = None

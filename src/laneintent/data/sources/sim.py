@@ -19,10 +19,8 @@ and normaliser as the real data (:mod:`laneintent.data.sources.ngsim_format`).
 
 from __future__ import annotations
 
-import ctypes
 import os
 import shutil
-import signal
 import subprocess
 import time
 from collections.abc import Iterator
@@ -48,6 +46,7 @@ from laneintent.data.sources.sumo_network import (
     write_demand,
 )
 from laneintent.errors import LaneintentError
+from laneintent.processes import die_with_parent
 
 RECORDING_START_MS = {
     "us101": (1118846979700, 1118847879700, 1118848779700),
@@ -86,20 +85,6 @@ def find_sumo_binary(name: str) -> str:
         return found
     raise LaneintentError(f"SUMO tool '{name}' not found: install eclipse-sumo "
                           "(pip install eclipse-sumo)")
-
-
-def die_with_parent() -> None:
-    """In a SUMO child before ``exec``: ask Linux to SIGKILL it when the stage dies.
-
-    A ``finally`` cannot run when the stage is SIGKILLed, so without this the SUMO runs would
-    go on writing into a staging directory nobody will read. A no-op off Linux.
-    """
-    try:
-        libc = ctypes.CDLL("libc.so.6", use_errno=True)
-    except OSError:
-        return
-    pr_set_pdeathsig = 1
-    libc.prctl(pr_set_pdeathsig, signal.SIGKILL, 0, 0, 0)
 
 
 def recording_seeds(seed: int, site: str, index: int) -> tuple[int, int]:
@@ -176,49 +161,100 @@ def simulate_site(site: str, config: SimConfig, *, seed: int,
         ``sumo_wall_s`` (SUMO's own clock), ``vehicles_inserted`` and ``vehicles_waiting``
         (not yet inserted at the end), ``teleports``, ``collisions``.
     """
-    geometry = sim_geometry(site)
-    for recording, rows, figures in simulate_ngsim_rows(site, config, seed=seed,
-                                                        workdir=workdir):
-        started = time.perf_counter()
-        table, repairs = _through_ngsim_path(rows, site, recording, Path(workdir), geometry)
-        figures = {**figures, "sim_wall_s": round(figures["sim_wall_s"]
-                                                  + time.perf_counter() - started, 2)}
-        yield Recording(site=site, recording=recording, table=table, repairs=repairs,
-                        figures=figures)
+    simulations = Simulations(config, seed=seed)
+    simulations.add_site(site, workdir)
+    with simulations:
+        yield from simulations.recordings(site)
 
 
 def simulate_ngsim_rows(site: str, config: SimConfig, *, seed: int,
                         workdir: Path) -> Iterator[tuple[str, pd.DataFrame, dict[str, float]]]:
-    """The SUMO runs of :func:`simulate_site`: ``(recording, NGSIM rows in feet, figures)``.
+    """The SUMO runs of :func:`simulate_site`: ``(recording, NGSIM rows in feet, figures)``."""
+    simulations = Simulations(config, seed=seed)
+    simulations.add_site(site, workdir)
+    with simulations:
+        yield from simulations.ngsim_rows(site)
 
-    The recordings' SUMO processes run concurrently (``config.parallel_runs``, at most the
-    number of CPUs); each is converted as soon as it is its turn and finished.
+
+class Simulations:
+    """The SUMO runs of the recordings of one or more sites, in one pool of processes.
+
+    ``config.parallel_runs`` SUMO processes run at once (at most the number of CPUs), the
+    heavy recordings of every site first: they take the longest (the heavy US-101 one about
+    five times the mild one), so starting them first keeps both cores busy to the end instead
+    of leaving one site's heavy run alone at the end of each site. Each recording keeps its own
+    seeds (:func:`recording_seeds`), so what it yields does not depend on which sites share the
+    pool or in which order the runs start.
+
+    Use as a context manager (the runs start on entry; unfinished ones are killed on exit),
+    after :meth:`add_site` for every site; then read each site with :meth:`recordings`.
     """
-    if len(config.demand_veh_per_h) != len(RECORDINGS[site]):
-        raise LaneintentError(
-            f"params: download.sim.demand_veh_per_h: expected {len(RECORDINGS[site])} values "
-            f"(one per recording), got {len(config.demand_veh_per_h)}")
-    geometry = sim_geometry(site)
-    workdir = Path(workdir)
-    workdir.mkdir(parents=True, exist_ok=True)
-    layout = RoadLayout(upstream_m=config.upstream_m, downstream_m=config.downstream_m)
-    net, routes = build_network(site, geometry, layout, workdir, find_sumo_binary("netconvert"))
-    _check_network(net, geometry, site)
-    runs = _plan_runs(site, config, seed, workdir, net, routes, find_sumo_binary("sumo"))
-    pool = _RunPool(runs, slots=max(1, min(len(runs), config.parallel_runs, os.cpu_count() or 1)))
-    try:
-        pool.launch()
+
+    def __init__(self, config: SimConfig, *, seed: int) -> None:
+        self.config = config
+        self.seed = seed
+        self._sites: dict[str, tuple[SiteGeometry, Path, list[_Run]]] = {}
+        self._pool: _RunPool | None = None
+
+    def add_site(self, site: str, workdir: Path) -> None:
+        """Build ``site``'s network and route files in ``workdir``; plan its runs."""
+        config = self.config
+        if len(config.demand_veh_per_h) != len(RECORDINGS[site]):
+            raise LaneintentError(
+                f"params: download.sim.demand_veh_per_h: expected {len(RECORDINGS[site])} "
+                f"values (one per recording), got {len(config.demand_veh_per_h)}")
+        geometry = sim_geometry(site)
+        workdir = Path(workdir)
+        workdir.mkdir(parents=True, exist_ok=True)
+        layout = RoadLayout(upstream_m=config.upstream_m, downstream_m=config.downstream_m)
+        net, routes = build_network(site, geometry, layout, workdir,
+                                    find_sumo_binary("netconvert"))
+        _check_network(net, geometry, site)
+        runs = _plan_runs(site, config, self.seed, workdir, net, routes,
+                          find_sumo_binary("sumo"))
+        self._sites[site] = (geometry, workdir, runs)
+
+    def __enter__(self) -> Simulations:
+        # Heaviest recording (last index) of every site first, sites in the order added.
+        order = sorted(((run, position) for position, (_, _, runs) in
+                        enumerate(self._sites.values()) for run in runs),
+                       key=lambda item: (-item[0].index, item[1]))
+        runs = [run for run, _ in order]
+        slots = max(1, min(len(runs), self.config.parallel_runs, os.cpu_count() or 1))
+        self._pool = _RunPool(runs, slots=slots)
+        self._pool.launch()
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        # A consumer that stops early (or an error) must not leave SUMO processes behind.
+        if self._pool is not None:
+            self._pool.kill_unfinished()
+
+    def ngsim_rows(self, site: str) -> Iterator[tuple[str, pd.DataFrame, dict[str, float]]]:
+        """``(recording, NGSIM rows in feet, figures)`` of ``site``, mild → heavy, each
+        converted as soon as it is its turn and its SUMO run finished."""
+        if self._pool is None:
+            raise RuntimeError("enter the Simulations context before reading a site")
+        geometry, workdir, runs = self._sites[site]
         for run in runs:
-            code = pool.wait(run)
+            code = self._pool.wait(run)
             if code != 0:
                 tail = run.log.read_text(errors="replace").strip().splitlines()[-3:]
                 raise LaneintentError(f"sumo failed for {site}/{run.recording} (exit {code}): "
                                       + " | ".join(tail))
-            rows, figures = _convert_run(run, site, geometry, config, seed, workdir)
+            rows, figures = _convert_run(run, site, geometry, self.config, self.seed, workdir)
             yield run.recording, rows, figures
-    finally:
-        # A consumer that stops early (or an error) must not leave SUMO processes behind.
-        pool.kill_unfinished()
+
+    def recordings(self, site: str) -> Iterator[Recording]:
+        """The :class:`Recording` objects of ``site`` (see :func:`simulate_site`)."""
+        geometry, workdir, _ = self._sites[site]
+        for recording, rows, figures in self.ngsim_rows(site):
+            started = time.perf_counter()
+            table, repairs = _through_ngsim_path(rows, site, recording, workdir, geometry)
+            figures = {**figures, "sim_wall_s": round(figures["sim_wall_s"]
+                                                      + time.perf_counter() - started, 2)}
+            yield Recording(site=site, recording=recording, table=table, repairs=repairs,
+                            figures=figures)
 
 
 def _recording_demand(site: str, config: SimConfig, veh_per_h: float, end_s: float) -> Demand:
@@ -259,21 +295,58 @@ def _plan_runs(site: str, config: SimConfig, seed: int, workdir: Path, net: Path
     return runs
 
 
-def _sumo_command(sumo: str, net: Path, rou: Path, fcd: Path, stats: Path, config: SimConfig,
-                  sumo_seed: int, end_s: float) -> list[str]:
-    """The ``sumo`` command line of one recording (FCD of the recorded period only)."""
+def _sumo_command(sumo: str, net: Path, rou: Path, fcd: Path | None, stats: Path | None,
+                  config: SimConfig, sumo_seed: int, end_s: float) -> list[str]:
+    """The ``sumo`` command line of one recording (FCD of the recorded period only).
+
+    ``fcd`` / ``stats`` ``None``: without that output (a scene stepped through TraCI reads the
+    vehicles itself); the simulation is the same.
+    """
+    fcd_options = [] if fcd is None else [
+        "--fcd-output", str(fcd), "--device.fcd.begin", f"{config.warmup_s}",
+        "--fcd-output.geo", "false", "--fcd-output.acceleration", "true",
+        "--fcd-output.attributes", "x,y,speed,acceleration,type",
+    ]
+    stats_options = [] if stats is None else ["--statistic-output", str(stats)]
     return [
         sumo, "--net-file", str(net), "--route-files", str(rou),
         "--step-length", f"{STEP_S}", "--lateral-resolution",
         f"{config.lateral_resolution_m}", "--seed", str(sumo_seed),
         "--begin", "0", "--end", f"{end_s}",
-        "--fcd-output", str(fcd), "--device.fcd.begin", f"{config.warmup_s}",
-        "--fcd-output.geo", "false", "--fcd-output.acceleration", "true",
-        "--fcd-output.attributes", "x,y,speed,acceleration,type",
-        "--statistic-output", str(stats),
+        *fcd_options,
+        *stats_options,
         "--collision.action", "warn", "--no-step-log", "true",
         "--default.action-step-length", f"{config.action_step_s}",
     ]
+
+
+def scene_command(site: str, config: SimConfig, *, seed: int, index: int,
+                  workdir: Path) -> tuple[list[str], int]:
+    """The SUMO command of recording ``index`` of ``site`` without file outputs, and its noise
+    seed: the scene of :func:`simulate_site` (same network, demand, bottleneck and seeds),
+    for stepping through TraCI / libsumo (``laneintent.live``). Files go to ``workdir``.
+    """
+    if not 0 <= index < len(RECORDINGS[site]):
+        raise LaneintentError(f"{site} has recordings 0..{len(RECORDINGS[site]) - 1}, "
+                              f"not {index}")
+    geometry = sim_geometry(site)
+    workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
+    layout = RoadLayout(upstream_m=config.upstream_m, downstream_m=config.downstream_m)
+    net, routes = build_network(site, geometry, layout, workdir, find_sumo_binary("netconvert"))
+    _check_network(net, geometry, site)
+    sumo_seed, noise_seed = recording_seeds(seed, site, index)
+    recording = RECORDINGS[site][index]
+    end_s = config.warmup_s + config.duration_s
+    rou = workdir / f"{recording}.rou.xml"
+    write_demand(rou, routes, _recording_demand(site, config, config.demand_veh_per_h[index],
+                                                end_s))
+    cmd = _sumo_command(find_sumo_binary("sumo"), net, rou, None, None, config, sumo_seed,
+                        end_s)
+    bottleneck = workdir / f"{recording}.add.xml"
+    if write_bottleneck(bottleneck, site, config.bottleneck_speed_m_s[index]):
+        cmd += ["--additional-files", str(bottleneck)]
+    return cmd, noise_seed
 
 
 @dataclass
@@ -298,7 +371,7 @@ class _RunPool:
     def wait(self, run: _Run) -> int:
         """Wait for ``run`` to finish (starting it when its turn comes); its exit code."""
         while run.process is None:
-            # Every earlier run has finished here, so this one gets a slot now.
+            # Runs start in pool order as slots free up; this one's turn comes.
             time.sleep(0.05)
             self.launch()
         code = run.process.wait()

@@ -125,7 +125,7 @@ def fcd_to_ngsim(fcd: pd.DataFrame, geometry: SiteGeometry, config: SimConfig, *
     local_x_ft, local_y_ft, lane = _tracked_positions(local_x, local_y, track_start, geometry,
                                                       config, noise_seed)
     local_y = local_y_ft * FEET
-    v_class, v_length, v_width = _vehicle_sizes(vtype)
+    v_class, v_length, v_width = vehicle_sizes(vtype)
     ahead, behind = neighbours_in_lane(frame, lane, local_y, vehicle)
     has_ahead = ahead >= 0
     space = np.where(has_ahead, local_y[np.maximum(ahead, 0)] - local_y, 0.0)
@@ -196,6 +196,15 @@ def _tracked_positions(local_x: np.ndarray, local_y: np.ndarray, track_start: np
         local_x = local_x + tracking_noise(track_start, n, config.noise_lateral_m, rng, **shape)
         local_y = local_y + tracking_noise(track_start, n, config.noise_longitudinal_m, rng,
                                            **shape)
+    return written_positions(local_x, local_y, true_x, true_y, geometry, config)
+
+
+def written_positions(local_x: np.ndarray, local_y: np.ndarray, true_x: np.ndarray,
+                      true_y: np.ndarray, geometry: SiteGeometry,
+                      config: SimConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(Local_X ft, Local_Y ft, Lane_ID)`` as written, from tracked (noisy) and true
+    front-centre positions (m), shape ``(N,)`` each; the last step of
+    :func:`fcd_to_ngsim`'s positions, shared with the live loop (``laneintent.live``)."""
     # Positions are rounded as written (1/1000 ft) before anything is derived from them, so
     # that the lane ids equal the border rule applied to the Local_X that is read back.
     local_x_ft = np.round(local_x / FEET, 3)
@@ -207,7 +216,7 @@ def _tracked_positions(local_x: np.ndarray, local_y: np.ndarray, track_start: np
     return local_x_ft, local_y_ft, lane
 
 
-def _vehicle_sizes(vtype: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def vehicle_sizes(vtype: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(v_Class, length m, width m)`` of each row's SUMO vehicle type, shape ``(N,)`` each."""
     sizes = {vtype_id(code, k): (code, length, width)
              for code, spec in VEHICLE_CLASSES.items()

@@ -172,10 +172,13 @@ class Progress(Protocol):
     def refresh(self) -> None: ...
 
 
-def preprocess_site(recordings: Sequence[str | Path], geometry: SiteGeometry,
+def preprocess_site(recordings: Sequence[str | Path],
+                    geometry: SiteGeometry | Sequence[SiteGeometry],
                     config: PreprocessConfig, seed: int, out: str | Path,
                     progress: Progress | None = None) -> dict[str, dict[str, object]]:
     """Window one site: every recording file into one Parquet window file ``out``.
+
+    ``geometry`` is the site's, or one per recording (highD carriageways differ).
 
     Recordings are read, validated and labelled one ahead (in a background thread) while the
     current one's windows are built by ``config.workers`` threads in chunks of
@@ -184,8 +187,13 @@ def preprocess_site(recordings: Sequence[str | Path], geometry: SiteGeometry,
     reports (:func:`label_windows`, plus split counts). The caller makes ``out`` atomic.
     """
 
+    geometries = (list(geometry) if isinstance(geometry, Sequence)
+                  else [geometry] * len(recordings))
+    geometry_of = {str(path): own for path, own in zip(recordings, geometries, strict=True)}
+
     def prepare(path: str | Path) -> RecordingWindows:
-        return extract_windows(read_trajectories(path, geometry), geometry, config, seed)
+        own = geometry_of[str(path)]
+        return extract_windows(read_trajectories(path, own), own, config, seed)
 
     reports: dict[str, dict[str, object]] = {}
     buffers = FeatureBuffers()

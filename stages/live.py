@@ -1,0 +1,60 @@
+"""``live`` stage: the trained predictor inside a running SUMO scene, every 0.1 s.
+
+Runs ``live.duration_s`` of recording ``live.recording`` of ``live.site`` exactly as
+``download.source = sim`` simulates it (``download.sim``, ``base.seed``), step by step through
+libsumo, scoring every vehicle with a full history at every step with the models of
+``train_ae`` / ``train_mcbe`` (:mod:`laneintent.live`). Writes ``metrics/live.json`` (vehicles
+and latency per step, lane changes seen and announced, lead times with bootstrap intervals,
+false alarms per vehicle-hour) and the lead-time histogram as DVC plot data and PNG.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import typer
+
+from laneintent.artifacts import write_json
+from laneintent.data.sites import sim_geometry
+from laneintent.live.loop import live_metrics, run_scene
+from laneintent.live.plots import write_histogram_csv, write_histogram_png
+from laneintent.predictor import Predictor
+from stages._common import PARAMS_OPTION_HELP, run_stage, stage_configs
+
+app = typer.Typer(add_completion=False, help=__doc__)
+
+
+@app.command()
+def main(
+    models: Path = typer.Option(Path("models"), help="Directory with ae/ and mcbe/."),
+    metrics: Path = typer.Option(Path("metrics/live.json"), help="Metrics JSON."),
+    plots: Path = typer.Option(Path("metrics/plots"), help="Plot data and figure directory."),
+    params: Path = typer.Option(Path("params.yaml"), help=PARAMS_OPTION_HELP),
+) -> None:
+    """Run the live scene and write its metrics and lead-time histogram."""
+
+    def run() -> None:
+        base, download, config = stage_configs(params, "base", "download", "live")
+        predictor = Predictor.load(models)
+        with tempfile.TemporaryDirectory(prefix="laneintent-live-") as workdir:
+            live_run = run_scene(predictor, download.sim, config, seed=base.seed,
+                                 workdir=Path(workdir))
+        result, histogram = live_metrics(live_run, sim_geometry(config.site), predictor,
+                                         config, base.seed)
+        write_histogram_csv(histogram, plots / "live_lead_time.csv")
+        write_histogram_png(histogram, result, plots / "live_lead_time.png")
+        write_json(result, metrics)
+        events, latency = result["events"], result["latency"]
+        typer.echo(f"live: {result['steps']} steps, {result['vehicles_per_step']['mean']} "
+                   f"vehicles/step; loop p99 {latency['loop']['p99_ms']} ms, predict p99 "
+                   f"{latency['predict']['p99_ms']} ms; {events['lane_changes_announced']}/"
+                   f"{events['lane_changes_scored']} changes announced, median lead "
+                   f"{events['median_lead_s']} s, {events['false_alarms_per_vehicle_hour']} "
+                   "false alarms/vehicle-hour", err=True)
+
+    run_stage(run)
+
+
+if __name__ == "__main__":
+    app()

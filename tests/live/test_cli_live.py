@@ -1,0 +1,57 @@
+"""``laneintent live``: a short default scene with animation, and a replay of its recording."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+from laneintent.cli import app
+from laneintent.data.sites import sim_geometry
+from tests.stages.tiny import train_models
+
+pytestmark = pytest.mark.slow
+
+
+def test_live_command_runs_animates_and_replays(tmp_path: Path) -> None:
+    models = train_models(tmp_path).ae.parent
+    out = tmp_path / "live"
+    result = CliRunner().invoke(app, [
+        "live", "--models", str(models), "--duration", "6", "--out", str(out), "--threshold",
+        "0.2", "--bootstrap", "20", "--animate", "--animate-start", "4", "--animate-seconds",
+        "1"])
+    assert result.exit_code == 0, result.output
+    live = json.loads((out / "live.json").read_text())
+    assert live["steps"] == 60 and live["threshold"] == 0.2
+    scored = pq.read_table(out / "scored.parquet")
+    assert scored.num_rows == live["windows_scored"]
+    assert set(scored.column("state").to_pylist()) <= {"LCL", "LK", "LCR"}
+    trajectories = pq.read_table(out / "trajectories.parquet")
+    assert trajectories.num_rows == round(live["vehicles_per_step"]["mean"] * 60)
+    from PIL import Image
+
+    with Image.open(out / "live.gif") as gif:
+        assert gif.n_frames == 10
+    assert (out / "frame.png").stat().st_size > 5000
+
+    # The recorded scene replayed through the same loop: the same windows are scored.
+    geometry = tmp_path / "geometry.json"
+    sim_geometry("us101").to_json(geometry)
+    replay_out = tmp_path / "replay"
+    result = CliRunner().invoke(app, [
+        "live", "--models", str(models), "--replay", str(out / "trajectories.parquet"),
+        "--geometry", str(geometry), "--out", str(replay_out), "--threshold", "0.2",
+        "--bootstrap", "20"])
+    assert result.exit_code == 0, result.output
+    again = json.loads((replay_out / "live.json").read_text())
+    assert again["steps"] == 60 and again["windows_scored"] == live["windows_scored"]
+    assert again["latency"]["sumo"]["p99_ms"] == 0.0
+
+
+def test_live_command_names_a_bad_option_in_one_line(tmp_path: Path) -> None:
+    result = CliRunner().invoke(app, ["live", "--models", str(tmp_path), "--threshold", "1.5"])
+    assert result.exit_code == 1
+    assert "live.threshold" in result.stderr.strip().splitlines()[-1]

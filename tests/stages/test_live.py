@@ -1,0 +1,64 @@
+"""``python -m stages.live`` on the tiny fixture's models, a 10 s scene, as in dvc.yaml."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from tests.stages.tiny import invoke, last_error_line, train_models, write_params
+
+pytestmark = pytest.mark.slow
+
+
+def _live(models: Path, metrics: Path, plots: Path, params: Path):
+    from stages.live import app
+
+    return invoke(app, "--models", models, "--metrics", metrics, "--plots", plots,
+                  "--params", params)
+
+
+def test_live_stage_writes_metrics_and_the_lead_time_histogram(tmp_path: Path) -> None:
+    trained = train_models(tmp_path)
+    params = write_params(tmp_path / "live_params.yaml",
+                          download={"sim": {"warmup_s": 20.0}},
+                          live={"duration_s": 10.0, "threshold": 0.2, "bootstrap_resamples": 20,
+                                "histogram_bin_s": 0.5})
+    metrics, plots = tmp_path / "metrics" / "live.json", tmp_path / "metrics" / "plots"
+    result = _live(trained.ae.parent, metrics, plots, params)
+    assert result.exit_code == 0, result.output
+    live = json.loads(metrics.read_text())
+    assert live["steps"] == 100 and live["simulated_s"] == 10.0
+    assert live["site"] == "us101" and live["recording"] == "0820am-0835am"
+    assert live["threshold"] == 0.2 and live["consecutive_steps"] == 3
+    assert live["vehicles_per_step"]["max"] >= live["windows_per_step"]["max"] > 0
+    for stage in ("loop", "sumo", "windows", "predict"):
+        assert 0 < live["latency"][stage]["p50_ms"] <= live["latency"][stage]["p99_ms"]
+    assert live["latency"]["threads"] == 1
+    events = live["events"]
+    assert set(events["announced_lead_ge"]) == {"1s", "2s"}
+    lines = (plots / "live_lead_time.csv").read_text().splitlines()
+    assert lines[0] == "lead_s,crossings"
+    assert [line.split(",")[0] for line in lines[1:]] == ["0", "0.5", "1", "1.5", "2", "2.5",
+                                                          "3", "3.5"]
+    assert sum(int(line.split(",")[1]) for line in lines[1:]) == events["lane_changes_announced"]
+    assert (plots / "live_lead_time.png").stat().st_size > 1000
+    assert "live:" in result.stderr
+
+
+def test_live_stage_without_models_is_a_one_line_error(tmp_path: Path) -> None:
+    params = write_params(tmp_path / "params.yaml", live={"duration_s": 1.0})
+    metrics = tmp_path / "live.json"
+    result = _live(tmp_path / "nothing", metrics, tmp_path / "plots", params)
+    assert result.exit_code == 1
+    assert last_error_line(result).startswith("error: ")
+    assert "model manifest not found" in last_error_line(result)
+    assert not metrics.exists()
+
+
+def test_live_stage_rejects_an_unknown_recording(tmp_path: Path) -> None:
+    params = write_params(tmp_path / "params.yaml", live={"recording": "rush"})
+    result = _live(tmp_path / "models", tmp_path / "live.json", tmp_path / "plots", params)
+    assert result.exit_code == 1
+    assert "live.recording" in last_error_line(result)
