@@ -83,10 +83,10 @@ def balance_lk(labels: np.ndarray, target: int, rng: np.random.Generator) -> np.
 
     Examples
     --------
-    The authors' balanced test set keeps half as many LK as LC windows::
+    The authors' balanced test set keeps as many LK windows as the mean LC class count (what
+    :func:`balance` does)::
 
-        n_lc = int(np.sum(labels != LK))
-        kept = balance_lk(labels, n_lc // 2, rng)
+        kept = balance_lk(labels, balanced_lk_count(labels), rng)
     """
     labels = np.asarray(labels)
     if target < 0:
