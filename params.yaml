@@ -10,9 +10,11 @@ download:
     duration_s: 600.0     # recorded seconds per recording (NGSIM: 900); 600 gives ~350 test lane-change events
     warmup_s: 60.0        # simulated before recording starts, so the road is filled
     # Congestion fitted to the real US-101 sample (metrics/fidelity.json speed: mean 14.7 m/s, 10-90 %
-    # 12-20 m/s): every recording queues behind the bottleneck, the heavy one below the real mean.
+    # 12-20 m/s): every recording queues behind the bottleneck, the heavy one below the real mean
+    # (600 s, seed 0: heavy mean 12.3 m/s US-101, 14.1 I-80). 4.5 m/s on the heavy one, fitted at
+    # 200 s, jams it over 600 s (mean 5.9 / 6.2 m/s; median window speed 4.5 m/s, real 18.3).
     demand_veh_per_h: [6000.0, 7000.0, 8000.0]   # mainline inflow: mild, moderate, heavy
-    bottleneck_speed_m_s: [8.0, 6.0, 4.5]        # speed held just downstream: queues spill back into the section
+    bottleneck_speed_m_s: [8.0, 6.0, 7.0]        # speed held just downstream: queues spill back into the section
     us101_ramp_share: 0.04    # on-ramp inflow / mainline inflow
     us101_exit_share: 0.04    # share of traffic leaving by the US-101 off-ramp
     i80_ramp_share: 0.08

@@ -111,13 +111,17 @@ def claims(
                                   help="Where to write the claims as JSON."),
     out_md: Path = typer.Option(Path("metrics/claims.md"), "--out-md",
                                 help="Where to write the claims table (Markdown)."),
+    where: list[str] = typer.Option(
+        [], "--where", help="Keep only runs whose params.yaml has KEY=VALUE (dotted key, "
+        "repeatable), e.g. --where mcbe.encoder_placement=per_learner."),
 ) -> None:
     """The paper's claims across seeds: per-seed values, mean, 95 % t interval and verdict.
 
     Reads every finished DVC experiment (run a grid with `dvc exp run --queue -S
     'base.seed=0,1,2,3,4'` and `dvc queue start`), or the run directories of
     --metrics-dir; keeps the newest complete run of each seed. When every kept run has
-    metrics/transfer.json, the real-road targets are judged across seeds as well.
+    metrics/transfer.json, the real-road targets are judged across seeds as well. With a
+    grid over more than seeds, --where picks one configuration's runs.
     """
     from laneintent.artifacts import write_json, write_text
     from laneintent.experiments import claims as paper_claims
@@ -125,16 +129,24 @@ def claims(
     try:
         if exp_json is not None and metrics_dir is not None:
             raise LaneintentError("give at most one of --exp-json or --metrics-dir")
+        conditions = paper_claims.parse_where(where)
         if metrics_dir is not None:
             runs, notes = _claims_runs_from_dir(metrics_dir), []
         else:
             document, source = _exp_show_document(exp_json)
             runs, notes = paper_claims.runs_from_exp_show(document, source=source)
+        if conditions:
+            runs, left_out = paper_claims.filter_runs(runs, conditions)
+            notes += left_out
+            if not runs:
+                raise LaneintentError("no run matches --where " + " ".join(where)
+                                      + (f" ({left_out[0]})" if left_out else ""))
+        if metrics_dir is None:
             runs = [_full_metrics(run, notes) for run in runs]
         # Explicit run directories must all be complete; a DVC listing holds old commits and
         # unfinished experiments, which are skipped with a note instead.
         selection = paper_claims.select_runs(runs, strict=metrics_dir is not None, notes=notes)
-        result = paper_claims.compute_claims(selection)
+        result = paper_claims.compute_claims(selection, where=conditions)
         write_json(result, out_json)
         write_text(paper_claims.render_markdown(result), out_md)
         typer.echo(f"{result['n_seeds']} seed(s) {selection.seeds} → {out_json}, {out_md}",

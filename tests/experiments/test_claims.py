@@ -150,10 +150,14 @@ def exp_show_document() -> list[dict[str, Any]]:
     return [workspace, baseline]
 
 
-def _write_run(root: Path, name: str, seed: int, files: dict[str, Any]) -> Path:
+def _write_run(root: Path, name: str, seed: int, files: dict[str, Any],
+               mcbe: dict[str, Any] | None = None) -> Path:
     run_dir = root / name
     run_dir.mkdir(parents=True)
-    (run_dir / "params.yaml").write_text(yaml.safe_dump({"base": {"seed": seed}}))
+    params: dict[str, Any] = {"base": {"seed": seed}}
+    if mcbe is not None:
+        params["mcbe"] = mcbe
+    (run_dir / "params.yaml").write_text(yaml.safe_dump(params))
     for key, data in files.items():
         (run_dir / f"{key}.json").write_text(json.dumps(data))
     return run_dir
@@ -185,6 +189,46 @@ def test_cli_writes_json_and_markdown_from_a_metrics_dir(tmp_path: Path) -> None
     assert "| claim | expected | per-seed values | mean | 95 % CI | verdict | paper |" \
         in markdown
     assert "(d) the ensemble detects earlier than one member" in markdown
+
+
+def test_cli_where_keeps_one_configuration_of_a_grid(tmp_path: Path) -> None:
+    root = tmp_path / "runs"
+    # Written last, the per_learner runs are the newest: without --where they would be kept.
+    for seed in (0, 1):
+        _write_run(root, f"a_shared{seed}", seed, metric_files(acc=(0.80, 0.82)),
+                   mcbe={"encoder_placement": "shared", "n_estimators": 5})
+        _write_run(root, f"b_per_learner{seed}", seed, metric_files(acc=(0.80, 0.85)),
+                   mcbe={"encoder_placement": "per_learner", "n_estimators": 5})
+    out_json, out_md = tmp_path / "claims.json", tmp_path / "claims.md"
+    args = ["claims", "--metrics-dir", str(root), "--out-json", str(out_json),
+            "--out-md", str(out_md)]
+    runner = CliRunner()
+    result = runner.invoke(app, [*args, "--where", "mcbe.encoder_placement=shared",
+                                 "--where", "mcbe.n_estimators=5"])
+    assert result.exit_code == 0, result.output
+    doc = json.loads(out_json.read_text())
+    assert doc["where"] == {"mcbe.encoder_placement": "shared", "mcbe.n_estimators": 5}
+    assert doc["runs"] == [str(root / "a_shared0"), str(root / "a_shared1")]
+    assert doc["a_mcbe5_vs_1_accuracy"]["values"] == pytest.approx([0.02, 0.02])
+    assert sum(note.startswith("left out ") for note in doc["notes"]) == 2
+    assert "Only runs with `mcbe.encoder_placement=shared`, `mcbe.n_estimators=5`" \
+        in out_md.read_text()
+
+    result = runner.invoke(app, [*args, "--where", "mcbe.encoder_placement=per_learner"])
+    assert result.exit_code == 0, result.output
+    assert json.loads(out_json.read_text())["a_mcbe5_vs_1_accuracy"]["values"] == \
+        pytest.approx([0.05, 0.05])
+
+    out_json.unlink()
+    result = runner.invoke(app, [*args, "--where", "mcbe.n_estimators=20"])
+    assert result.exit_code == 1
+    line = _one_error_line(result.output)
+    assert line.startswith("error: no run matches --where mcbe.n_estimators=20")
+    assert "mcbe.n_estimators=5" in line
+    assert not out_json.exists()
+    result = runner.invoke(app, [*args, "--where", "mcbe.encoder_placement"])
+    assert result.exit_code == 1
+    assert "expected KEY=VALUE" in _one_error_line(result.output)
 
 
 def test_cli_malformed_file_is_one_line_naming_it(tmp_path: Path) -> None:

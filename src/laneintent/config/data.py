@@ -64,7 +64,7 @@ class SimConfig:
         default=(6000.0, 7000.0, 8000.0), metadata=limits(gt=0, max=20000)
     )
     bottleneck_speed_m_s: tuple[float, ...] = field(
-        default=(8.0, 6.0, 4.5), metadata=limits(gt=0, max=50)
+        default=(8.0, 6.0, 7.0), metadata=limits(gt=0, max=50)
     )
     us101_ramp_share: float = field(default=0.04, metadata=limits(min=0, max=1))
     us101_exit_share: float = field(default=0.04, metadata=limits(min=0, max=1))

@@ -68,3 +68,40 @@ def test_select_runs_skips_incomplete_runs_and_keeps_the_newest_per_seed() -> No
         claims.select_runs(runs[2:])
     with pytest.raises(claims.ClaimInputError, match="no runs found"):
         claims.select_runs([])
+
+
+def test_parse_where_reads_values_as_yaml_and_refuses_malformed_conditions() -> None:
+    assert claims.parse_where(["mcbe.encoder_placement=per_learner", "mcbe.n_estimators=5",
+                               "mcbe.static_features=false"]) == {
+        "mcbe.encoder_placement": "per_learner", "mcbe.n_estimators": 5,
+        "mcbe.static_features": False}
+    assert claims.parse_where([]) == {}
+    for bad in ("mcbe.n_estimators", "=5", "mcbe..n=5"):
+        with pytest.raises(claims.ClaimInputError, match="expected KEY=VALUE"):
+            claims.parse_where([bad])
+    with pytest.raises(claims.ClaimInputError, match="given twice"):
+        claims.parse_where(["a.b=1", "a.b=2"])
+    with pytest.raises(claims.ClaimInputError, match="not valid YAML"):
+        claims.parse_where(["a.b=[1"])
+
+
+def test_filter_runs_matches_dotted_keys_and_notes_every_run_left_out() -> None:
+    def run(label: str, **mcbe: object) -> claims.Run:
+        return claims.Run(label=label, seed=0, metrics={},
+                          params={"base": {"seed": 0}, "mcbe": mcbe})
+
+    runs = [run("shared", encoder_placement="shared", C=1.0),
+            run("per_learner", encoder_placement="per_learner", C=1.0),
+            run("no_key", C=1),
+            run("flag", encoder_placement="shared", C=True)]
+    kept, notes = claims.filter_runs(runs, {"mcbe.encoder_placement": "shared", "mcbe.C": 1})
+    # 1 matches 1.0 (YAML writes either), true does not match 1.
+    assert [r.label for r in kept] == ["shared"]
+    assert notes == [
+        "left out per_learner: mcbe.encoder_placement='per_learner' "
+        "(--where mcbe.encoder_placement='shared')",
+        "left out no_key: no key mcbe.encoder_placement (--where mcbe.encoder_placement="
+        "'shared')",
+        "left out flag: mcbe.C=True (--where mcbe.C=1)"]
+    kept, notes = claims.filter_runs(runs, {})
+    assert (len(kept), notes) == (4, [])

@@ -97,7 +97,7 @@ def _state_to_run(state: Any, label: str, notes: list[str]) -> Run | None:
             paths[name], metrics[name] = path, file_data
     rev = str(state.get("rev"))
     return Run(label=label, seed=seed, metrics=metrics, paths=paths, rev=rev,
-               timestamp=_parse_timestamp(data.get("timestamp")))
+               params=params, timestamp=_parse_timestamp(data.get("timestamp")))
 
 
 def runs_from_exp_show(document: Any, *, source: str = "dvc exp show --json output"

@@ -67,6 +67,10 @@ def _real_road_lines(section: Mapping[str, Any], level: int) -> list[str]:
     return lines
 
 
+def _where_text(where: Mapping[str, Any]) -> str:
+    return ", ".join(f"`{key}={value}`" for key, value in where.items())
+
+
 def render_markdown(document: Mapping[str, Any]) -> str:
     """``metrics/claims.md``: the claims table of a :func:`compute_claims` document."""
     seeds = document["seeds"]
@@ -75,6 +79,8 @@ def render_markdown(document: Mapping[str, Any]) -> str:
         "# The paper's claims across seeds", "",
         f"Seeds: {', '.join(map(str, seeds))} (n = {document['n_seeds']}); runs: "
         f"{', '.join(document.get('runs', []))}.", "",
+        *([f"Only runs with {_where_text(document['where'])} (`laneintent claims --where`).", ""]
+          if document.get("where") else []),
         f"Each value is one seed's difference (or correlation); the interval is the {level} % "
         "t interval of the mean across seeds. **holds**: the interval lies on the claimed side "
         "of 0; **contradicted**: on the other side; **not shown**: it contains 0 (or one seed).",

@@ -72,6 +72,8 @@ class Run:
         Git revision (``"workspace"`` for the working tree), ``None`` for plain files.
     timestamp
         Commit time (or file time); ``None`` when unknown, which ranks oldest.
+    params
+        The run's parsed ``params.yaml`` (what :func:`filter_runs` matches against).
     """
 
     label: str
@@ -80,6 +82,7 @@ class Run:
     paths: Mapping[str, str] = field(default_factory=lambda: dict(DEFAULT_METRIC_PATHS))
     rev: str | None = None
     timestamp: datetime | None = None
+    params: Mapping[str, Any] = field(default_factory=dict)
 
     def where(self, name: str) -> str:
         """The file ``name`` as messages name it."""
@@ -292,7 +295,77 @@ def run_from_files(label: str, params: Any, metrics: Mapping[str, Any],
                    timestamp: datetime | None = None) -> Run:
     """A :class:`Run` from parsed files of one run directory (``--metrics-dir``)."""
     return Run(label=label, seed=seed_from_params(params, params_path), metrics=dict(metrics),
-               paths=dict(paths), rev=None, timestamp=timestamp)
+               paths=dict(paths), rev=None, timestamp=timestamp, params=params)
+
+
+def parse_where(conditions: Sequence[str]) -> dict[str, Any]:
+    """``KEY=VALUE`` conditions → ``{dotted params.yaml key: value}``.
+
+    The value is read as YAML (``5`` an int, ``true`` a bool, ``per_learner`` a string), so it
+    compares with the parsed ``params.yaml`` as written there.
+
+    Raises
+    ------
+    ClaimInputError
+        A condition without ``=``, with an empty key, or a key given twice.
+    """
+    import yaml
+
+    where: dict[str, Any] = {}
+    for condition in conditions:
+        key, sep, text = condition.partition("=")
+        key = key.strip()
+        if not sep or not key or any(not part for part in key.split(".")):
+            raise ClaimInputError(f"--where {condition!r}: expected KEY=VALUE with a dotted "
+                                  "params.yaml key, e.g. mcbe.encoder_placement=per_learner")
+        if key in where:
+            raise ClaimInputError(f"--where: key {key!r} given twice")
+        try:
+            where[key] = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ClaimInputError(f"--where {condition!r}: the value is not valid YAML") from None
+    return where
+
+
+_MISSING = object()
+
+
+def _param(params: Any, key: str) -> Any:
+    current = params
+    for part in key.split("."):
+        if not isinstance(current, Mapping) or part not in current:
+            return _MISSING
+        current = current[part]
+    return current
+
+
+def filter_runs(runs: Iterable[Run], where: Mapping[str, Any]
+                ) -> tuple[list[Run], list[str]]:
+    """The runs whose ``params.yaml`` holds every value of ``where``; a note per run left out.
+
+    This is how one grid with several configurations (``-S 'base.seed=0,1,2' -S
+    'mcbe.encoder_placement=shared,per_learner'``) gives one claims table per configuration:
+    without it, :func:`select_runs` would keep the newest run of each seed, whatever its
+    configuration. A run without the key does not match.
+    """
+    kept: list[Run] = []
+    notes: list[str] = []
+    for run in runs:
+        for key, wanted in where.items():
+            actual = _param(run.params, key)
+            if not _same_value(actual, wanted):
+                shown = f"no key {key}" if actual is _MISSING else f"{key}={actual!r}"
+                notes.append(f"left out {run.label}: {shown} (--where {key}={wanted!r})")
+                break
+        else:
+            kept.append(run)
+    return kept, notes
+
+
+def _same_value(actual: Any, wanted: Any) -> bool:
+    # 1 == 1.0 matches (YAML writes either), but true is not 1: bool is an int subclass.
+    return (actual is not _MISSING and actual == wanted
+            and isinstance(actual, bool) == isinstance(wanted, bool))
 
 
 # ---------------------------------------------------------------------------------------------

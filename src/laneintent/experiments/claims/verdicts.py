@@ -8,7 +8,7 @@ targets (issue 9) for the figures of ``metrics/transfer.json``, which one seed c
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -275,7 +275,8 @@ def real_road_section(selection: Selection) -> tuple[dict[str, Any] | None, str 
     }, None
 
 
-def compute_claims(selection: Selection) -> dict[str, Any]:
+def compute_claims(selection: Selection, *,
+                   where: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The ``metrics/claims.json`` document: one entry per (sub-)claim plus ``n_seeds``.
 
     Each entry holds ``values`` (seed order), ``seeds``, ``mean``, ``ci_low``, ``ci_high``
@@ -284,13 +285,16 @@ def compute_claims(selection: Selection) -> dict[str, Any]:
     Top level also holds ``seeds``, ``runs`` (which run gave each seed), ``notes``,
     ``combined`` (claim (c)'s verdict over both directions) and, when every run has
     ``metrics/transfer.json``, ``real_road`` (see :func:`real_road_section`; otherwise a note
-    names the seeds without it).
+    names the seeds without it); ``where``, the parameter values the runs were filtered on
+    (:func:`~laneintent.experiments.claims.runs.filter_runs`), when given.
     """
     seeds = selection.seeds
     inputs = selection.inputs
     document: dict[str, Any] = {"n_seeds": len(seeds), "seeds": seeds, "level": LEVEL,
                                 "runs": [run.label for run in selection.runs],
                                 "notes": list(selection.notes)}
+    if where:
+        document["where"] = dict(where)
     for spec in CLAIMS:
         document[spec.key] = _claim_entry(spec, seeds, inputs)
     document["b_balancing_lc_recall_gain"]["reference"] = {
