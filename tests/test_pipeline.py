@@ -50,9 +50,8 @@ def _run(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
     return result
 
 
-@pytest.fixture(scope="module")
-def repo(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    path = tmp_path_factory.mktemp("pipeline")
+def copy_project(path: Path) -> None:
+    """Copy the pipeline's files (dvc.yaml, stages/, src/) into ``path``, as a clone has them."""
     for name in ("dvc.yaml", "stages", "src"):
         source = ROOT / name
         if source.is_dir():
@@ -60,6 +59,12 @@ def repo(tmp_path_factory: pytest.TempPathFactory) -> Path:
                             ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
         else:
             shutil.copy(source, path / name)
+
+
+@pytest.fixture(scope="module")
+def repo(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("pipeline")
+    copy_project(path)
     params = yaml.safe_load((ROOT / "params.yaml").read_text())
     (path / "params.yaml").write_text(yaml.safe_dump(_merge(params, TINY), sort_keys=False))
     (path / ".gitignore").write_text("/data\n/models\n")

@@ -7,7 +7,6 @@ skipped, transfer and fidelity compare highD with the real US-101 sample.
 from __future__ import annotations
 
 import json
-import shutil
 import sys
 from pathlib import Path
 
@@ -15,7 +14,7 @@ import pytest
 import yaml
 
 from tests.data.sources.highd.big_scene import write_big_scene
-from tests.test_pipeline import ROOT, TINY, _merge, _run
+from tests.test_pipeline import ROOT, TINY, _merge, _run, copy_project
 
 pytestmark = pytest.mark.slow
 
@@ -33,13 +32,7 @@ def highd_repo(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str
     data = tmp_path_factory.mktemp("highD") / "data"
     planned = write_big_scene(data, (1, 2))
     path = tmp_path_factory.mktemp("pipeline_highd")
-    for name in ("dvc.yaml", "stages", "src"):
-        source = ROOT / name
-        if source.is_dir():
-            shutil.copytree(source, path / name,
-                            ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
-        else:
-            shutil.copy(source, path / name)
+    copy_project(path)
     params = yaml.safe_load((ROOT / "params.yaml").read_text())
     overrides = _merge(HIGHD_TINY, {"download": {"source": "highd", "path": str(data)}})
     if "live" in params:
