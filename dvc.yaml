@@ -360,7 +360,7 @@ stages:
       - metrics/generalize.json:
           cache: false
   transfer:
-    cmd: python -m stages.transfer --windows data/windows --download metrics/download.json --ae models/ae --mcbe models/mcbe --evaluate metrics/evaluate.json --metrics metrics/transfer.json --fidelity metrics/fidelity.json --plots metrics/plots --params params.yaml
+    cmd: python -m stages.transfer --windows data/windows --raw data/raw --download metrics/download.json --ae models/ae --mcbe models/mcbe --evaluate metrics/evaluate.json --metrics metrics/transfer.json --fidelity metrics/fidelity.json --plots metrics/plots --params params.yaml
     deps:
       - stages/transfer.py
       - stages/_common.py
@@ -395,6 +395,7 @@ stages:
       - src/laneintent/experiments/transfer.py
       - src/laneintent/data/windows
       - metrics/download.json
+      - data/raw
       - data/windows
       - models/ae
       - models/mcbe
@@ -429,6 +430,8 @@ stages:
       - metrics/plots/transfer_lc_probability_vs_ttlc.png:
           cache: false
       - metrics/plots/fidelity.png:
+          cache: false
+      - metrics/plots/fidelity_profile.png:
           cache: false
     metrics:
       - metrics/transfer.json:
@@ -533,7 +536,7 @@ stages:
       - metrics/plots/live_lead_time.csv:
           cache: false
   report:
-    cmd: python -m stages.report --download metrics/download.json --preprocess metrics/preprocess.json --evaluate metrics/evaluate.json --generalize metrics/generalize.json --baselines metrics/baselines.json --imbalance metrics/imbalance.json --transfer metrics/transfer.json --fidelity metrics/fidelity.json --figure plots/metrics_vs_members.png --figure plots/lc_probability_vs_ttlc.png --figure plots/confusion.png --figure plots/reliability.png --figure plots/transfer_lc_probability_vs_ttlc.png --figure plots/fidelity.png --out metrics/report.md
+    cmd: python -m stages.report --download metrics/download.json --preprocess metrics/preprocess.json --evaluate metrics/evaluate.json --generalize metrics/generalize.json --baselines metrics/baselines.json --imbalance metrics/imbalance.json --transfer metrics/transfer.json --fidelity metrics/fidelity.json --figure plots/metrics_vs_members.png --figure plots/lc_probability_vs_ttlc.png --figure plots/confusion.png --figure plots/reliability.png --figure plots/transfer_lc_probability_vs_ttlc.png --figure plots/fidelity.png --figure plots/fidelity_profile.png --out metrics/report.md
     deps:
       - stages/report.py
       - stages/_common.py

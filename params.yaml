@@ -37,8 +37,9 @@ download:
     lc_impatience: 0.5
     lc_lane_discipline: 0.0
     # Lateral dynamics fitted to real lane changes (../shared/real lc-kinematics: peak |v_lat| 0.8-1.0 m/s,
-    # ~0.15 m/s 2 s and ~0.6 m/s 1 s before the peak): a gentle lateral acceleration, so a change is
-    # nearly straight until 2-3 s before the crossing (1.0 m/s2 reached full lateral speed 1 s after the start).
+    # ~0.15 m/s 2 s and ~0.6 m/s 1 s before the peak): a gentle lateral acceleration (1.0 m/s2
+    # reached full lateral speed 1 s after the start). Per event, the lateral speed 4 s to 1 s before
+    # the crossing lies inside the real sample's 95 % interval (metrics/fidelity.json lane_change_profile).
     lc_accel_lat_m_s2: 0.35   # lateral acceleration bound (lcAccelLat)
     max_speed_lat_m_s: 0.9    # lateral speed bound (maxSpeedLat): the peak of real changes
     action_step_s: 0.1        # drivers' decision interval

@@ -9,9 +9,11 @@ recorded and once with raw-NGSIM-like tracking noise added (``transfer.added_noi
 Also writes ``metrics/fidelity.json``: the distributions the classifier reads, simulated
 US-101 against the real sample (:mod:`laneintent.evaluation.fidelity`; trained without US-101,
 e.g. on highD, the first of ``base.sites`` instead: ``compared_site``), lane changes per
-vehicle and left/right from ``metrics/download.json``, and the figures
+vehicle and left/right from ``metrics/download.json``, the lane changes' lateral profile around
+the crossing (that site's trajectory tables under ``--raw`` against the sample), the lane
+keepers' |v_y| with the added noise, and the figures
 ``<plots>/transfer_lc_probability_vs_ttlc.png`` (with its DVC plot data
-``transfer_detection.csv``) and ``<plots>/fidelity.png``.
+``transfer_detection.csv``), ``<plots>/fidelity.png`` and ``<plots>/fidelity_profile.png``.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import typer
 
 from laneintent.artifacts import write_json
@@ -32,15 +35,25 @@ from laneintent.config import (
     TransferConfig,
 )
 from laneintent.data.reference import REFERENCE_SITE, load_reference_sample, reference_geometry
+from laneintent.data.sites import geometry_for_recording
 from laneintent.data.sources import Recording
 from laneintent.data.stats import trajectory_figures
-from laneintent.data.windows.io import WindowSet, load_window_set
+from laneintent.data.windows.io import WindowSet, load_window_set, read_trajectories
 from laneintent.errors import DataError
-from laneintent.evaluation.fidelity import direction_balance, fidelity_report, window_measures
+from laneintent.evaluation.fidelity import (
+    PROFILE_OFFSETS_S,
+    compare_profiles,
+    direction_balance,
+    fidelity_report,
+    lane_change_profiles,
+    noise_shift,
+    window_measures,
+)
 from laneintent.evaluation.paper import LANE_CHANGE_EVENTS
 from laneintent.evaluation.plots import (
     transfer_detection_rows,
     write_fidelity_figure,
+    write_profile_figure,
     write_transfer_data,
     write_transfer_figure,
 )
@@ -103,10 +116,10 @@ def read_simulated_result(evaluate: Path) -> dict:
 
 
 def score_reference(sample: Recording, ae: Path, mcbe: Path, seed: int,
-                    configs: TransferConfigs) -> tuple[dict[str, dict], WindowSet]:
+                    configs: TransferConfigs) -> tuple[dict[str, dict], dict[str, WindowSet]]:
     """The sample's windows scored as recorded (``clean``) and with added noise (``noisy``).
 
-    Returns the :func:`score_windows` result per variant and the clean windows.
+    Returns the :func:`score_windows` result and the windows, per variant.
     """
     geometry = reference_geometry()
     variants = {
@@ -121,7 +134,7 @@ def score_reference(sample: Recording, ae: Path, mcbe: Path, seed: int,
         proba = member_probabilities(ensemble, windowed[name], configs.mcbe, encoder)
         scored[name] = score_windows(windowed[name], proba, configs.evaluate,
                                      configs.evaluate.event_thresholds_s, seed, "transfer")
-    return scored, windowed["clean"]
+    return scored, windowed
 
 
 def transfer_result(sample: Recording, config: TransferConfig, scored: dict[str, dict],
@@ -153,13 +166,43 @@ def transfer_result(sample: Recording, config: TransferConfig, scored: dict[str,
     }
 
 
-def fidelity_of(windows: Path, totals: dict[str, dict[str, float]], site: str,
-                sample: Recording, real_windows: WindowSet,
-                preprocess: PreprocessConfig) -> tuple[dict, dict, dict]:
-    """``(report, simulated measures, real measures)``: ``site``'s windows against the sample.
+def table_profiles(table: pa.Table, interim_lanes: frozenset[int],
+                   min_dwell_frames: int) -> dict[str, np.ndarray]:
+    """:func:`lane_change_profiles` of one canonical trajectory table."""
+    columns = (table.column(name).to_numpy() for name in ("vehicle_id", "frame", "local_x",
+                                                           "lane_id"))
+    return lane_change_profiles(*columns, interim_lanes, min_dwell_frames)
+
+
+def trajectory_profiles(files: list[Path], min_dwell_frames: int) -> dict[str, np.ndarray]:
+    """:func:`lane_change_profiles` of several recordings (trajectory files), stacked."""
+    parts = []
+    for path in files:
+        geometry = geometry_for_recording(path)
+        parts.append(table_profiles(read_trajectories(path, geometry), geometry.interim_lanes,
+                                    min_dwell_frames))
+    return {side: np.vstack([p[side] for p in parts]).reshape(-1, len(PROFILE_OFFSETS_S))
+            for side in ("left", "right")}
+
+
+def site_recordings(raw: Path, site: str) -> list[Path]:
+    """The trajectory files of ``site`` under ``raw`` (download's output), in name order."""
+    files = sorted((raw / site).glob("*.parquet"))
+    if not files:
+        raise DataError(f"no trajectory files of the site {site} (run the download stage)",
+                        path=raw / site)
+    return files
+
+
+def fidelity_of(windows: Path, raw: Path, totals: dict[str, dict[str, float]], site: str,
+                sample: Recording, real_windows: dict[str, WindowSet],
+                configs: TransferConfigs, seed: int) -> tuple[dict, dict, dict, dict]:
+    """``(report, simulated measures, real measures, lane-change profile)``: ``site``'s
+    windows and trajectories against the sample (``real_windows``: clean and noisy).
 
     ``totals``: per site, the lane changes and vehicles of ``metrics/download.json``.
     """
+    preprocess, settings = configs.preprocess, configs.evaluate
     simulated_windows = load_window_set([windows / f"{site}.parquet"], None)
     real_figures = trajectory_figures(sample.table, reference_geometry())
     ours = totals[site]
@@ -175,13 +218,25 @@ def fidelity_of(windows: Path, totals: dict[str, dict[str, float]], site: str,
                           real_figures["lane_changes_right"])},
         LANE_CHANGE_EVENTS)
     simulated_measures = window_measures(simulated_windows, preprocess.synthetic_ahead_m)
-    real_measures = window_measures(real_windows, preprocess.synthetic_ahead_m)
-    report = fidelity_report(simulated_measures, real_measures, per_vehicle, direction)
-    return {"compared_site": site, **report}, simulated_measures, real_measures
+    real_measures = window_measures(real_windows["clean"], preprocess.synthetic_ahead_m)
+    profile = compare_profiles(
+        trajectory_profiles(site_recordings(raw, site), preprocess.min_dwell_frames),
+        table_profiles(sample.table, reference_geometry().interim_lanes,
+                       preprocess.min_dwell_frames),
+        resamples=settings.bootstrap_resamples, level=settings.bootstrap_level, seed=seed)
+    report = fidelity_report(simulated_measures, real_measures, per_vehicle, direction, profile)
+    # Why the added noise raises LK false alarms: the |v_y| lane keepers show the classifier.
+    noisy = window_measures(real_windows["noisy"], preprocess.synthetic_ahead_m)
+    report["added_noise_lk_abs_v_y"] = noise_shift(simulated_measures["lk_abs_v_y"],
+                                                   real_measures["lk_abs_v_y"],
+                                                   noisy["lk_abs_v_y"])
+    return {"compared_site": site, **report}, simulated_measures, real_measures, profile
+
 
 
 def write_figures(plots: Path, simulated_result: dict, scored: dict[str, dict],
-                  simulated_measures: dict, real_measures: dict, site: str) -> None:
+                  simulated_measures: dict, real_measures: dict, profile: dict,
+                  site: str) -> None:
     """The detection-vs-TTLC data and figure, and the fidelity figure, under ``plots``."""
     rows = transfer_detection_rows(simulated_result["detection"],
                                    scored["clean"]["balanced"]["detection"],
@@ -192,6 +247,8 @@ def write_figures(plots: Path, simulated_result: dict, scored: dict[str, dict],
     title = ("Simulated US-101 vs real US-101 sample" if site == REFERENCE_SITE
              else f"Training data ({site}) vs real US-101 sample")
     write_fidelity_figure(simulated_measures, real_measures, plots / "fidelity.png", title)
+    write_profile_figure(profile, plots / "fidelity_profile.png",
+                         f"Lane changes' lateral speed around the crossing: {title.lower()}")
 
 
 def echo_summary(result: dict) -> None:
@@ -207,6 +264,7 @@ def echo_summary(result: dict) -> None:
 @app.command()
 def main(
     windows: Path = typer.Option(Path("data/windows"), help="Window directory (preprocess)."),
+    raw: Path = typer.Option(Path("data/raw"), help="Trajectory tables (download)."),
     download: Path = typer.Option(Path("metrics/download.json"),
                                   help="Per-site lane changes and vehicles (download)."),
     ae: Path = typer.Option(Path("models/ae"), help="Autoencoder directory (train_ae)."),
@@ -235,10 +293,10 @@ def main(
         scored, real_windows = score_reference(sample, ae, mcbe, base.seed, configs)
         result = transfer_result(sample, configs.transfer, scored,
                                  simulated_result["multiclass"]["accuracy"])
-        report, simulated_measures, real_measures = fidelity_of(
-            windows, totals, site, sample, real_windows, configs.preprocess)
+        report, simulated_measures, real_measures, profile = fidelity_of(
+            windows, raw, totals, site, sample, real_windows, configs, base.seed)
         write_figures(plots, simulated_result, scored, simulated_measures, real_measures,
-                      site)
+                      profile, site)
         write_json(report, fidelity)
         write_json(result, metrics)
         echo_summary(result)

@@ -97,11 +97,21 @@ def test_repro_produces_every_metric_and_says_the_data_is_simulated(repo: Path) 
     assert 0.0 <= transfer["summary"]["real"]["balanced_accuracy"] <= 1.0
     fidelity = json.loads((repo / "metrics/fidelity.json").read_text())
     assert fidelity["measures"]["lk_abs_v_y"]["n_real"] == transfer["clean"]["class_counts"]["LK"]
+    # The lateral profile holds every real lane change (20 left, 15 right) and the tiny
+    # scene's simulated US-101 ones (download's count).
+    profile = fidelity["lane_change_profile"]
+    assert (profile["left"]["n_events_real"], profile["right"]["n_events_real"]) == (20, 15)
+    us101 = download["sites"]["us101"]["total"]
+    assert profile["both"]["n_events_simulated"] == (us101["lane_changes_left"]
+                                                     + us101["lane_changes_right"])
+    assert fidelity["added_noise_lk_abs_v_y"]["real_noisy"]["p50"] > (
+        fidelity["added_noise_lk_abs_v_y"]["real"]["p50"])
     report = (repo / "metrics/report.md").read_text()
     assert "The data is simulated" in report
     assert "Real-road transfer" in report and "Simulation fidelity" in report
     for png in ("metrics_vs_members", "lc_probability_vs_ttlc", "confusion", "reliability",
-                "transfer_lc_probability_vs_ttlc", "fidelity", "live_lead_time"):
+                "transfer_lc_probability_vs_ttlc", "fidelity", "fidelity_profile",
+                "live_lead_time"):
         assert (repo / "metrics/plots" / f"{png}.png").stat().st_size > 1000
     live = json.loads((repo / "metrics/live.json").read_text())
     assert live["steps"] == 100 and live["site"] == "us101"

@@ -79,3 +79,70 @@ def test_direction_balance_counts_both_sides_per_site() -> None:
                              window_measures(_windows(), 100.0), {"simulated": 0.2, "real": 0.1},
                              balance)
     assert report["lane_change_direction"]["us101"]["real"]["right"] == 8
+
+
+def _two_changes() -> tuple[np.ndarray, ...]:
+    """Vehicle 1: 30 frames, right change (lane 1 -> 2) at row 20, moving 0.05 m per frame
+    from row 12 on; vehicle 2: 25 frames with frames 8-9 missing, left change (3 -> 2) at its
+    frame 15 (row 30 + 13), moving -0.1 m per frame from its frame 10 on."""
+    v1_x = np.where(np.arange(30) >= 12, 0.05 * (np.arange(30) - 11), 0.0) + 3.0
+    v1 = (np.ones(30, int), np.arange(1, 31), v1_x, np.where(np.arange(30) >= 20, 2, 1))
+    frames = np.array([f for f in range(1, 28) if f not in (8, 9)])
+    v2_x = 9.0 - 0.1 * np.maximum(frames - 9, 0)
+    v2 = (np.full(25, 2), frames, v2_x, np.where(frames >= 15, 2, 3))
+    return tuple(np.concatenate([a, b]) for a, b in zip(v1, v2, strict=True))
+
+
+def test_lane_change_profiles_take_each_events_own_backward_difference() -> None:
+    from laneintent.evaluation.fidelity import lane_change_profiles
+
+    offsets = (-1.0, -0.8, -0.5, 0.0, 0.4, 1.0)
+    out = lane_change_profiles(*_two_changes(), frozenset(), 5, offsets)
+    right, left = out["right"], out["left"]
+    assert right.shape == (1, 6) and left.shape == (1, 6)
+    # Vehicle 1 crosses at row 20: rows 10 and 12 are before its motion (x[12] - x[11] is the
+    # first step), later rows move 0.05 m in 0.1 s; row 30 lies past its track.
+    np.testing.assert_allclose(right[0, :5], [0.0, 0.5, 0.5, 0.5, 0.5])
+    assert np.isnan(right[0, 5])
+    # Vehicle 2 crosses at frame 15 (row 12 of its track, the gap comes first): frames 5 and 7
+    # (-1.0, -0.8 s) are still; frame 10 (-0.5 s) has no frame 9 before it: NaN.
+    np.testing.assert_allclose(left[0, [0, 1, 3, 4, 5]], [0.0, 0.0, 1.0, 1.0, 1.0])
+    assert np.isnan(left[0, 2])
+
+
+def test_compare_profiles_medians_intervals_and_flags() -> None:
+    from laneintent.evaluation.fidelity import compare_profiles
+
+    nan = np.nan
+    real = {"left": np.array([[0.1, 0.5], [0.1, 0.7], [0.1, nan]]),
+            "right": np.array([[0.3, 0.9]])}
+    simulated = {"left": np.array([[0.1, 0.2], [0.1, 0.2]]), "right": np.array([[0.1, 0.9]])}
+    out = compare_profiles(simulated, real, resamples=200, level=0.9, seed=0,
+                           offsets_s=(-1.0, 0.0))
+    left, right, both = out["left"], out["right"], out["both"]
+    assert left["real_median"] == [0.1, 0.6] and left["simulated_median"] == [0.1, 0.2]
+    assert left["n_observed_real"] == [3, 2] and left["n_events_real"] == 3
+    # Every real left event has 0.1 at -1 s: the interval is the point; 0.2 lies below the
+    # second offset's resampled medians (0.5, 0.6 or 0.7).
+    assert left["real_ci_low"][0] == left["real_ci_high"][0] == 0.1
+    assert 0.5 <= left["real_ci_low"][1] <= 0.6 <= left["real_ci_high"][1] <= 0.7
+    assert left["outside_s"] == [0.0]
+    # One real right event: its values are the interval; 0.1 at -1 s is below 0.3.
+    assert right["real_ci_low"] == [0.3, 0.9] and right["outside_s"] == [-1.0]
+    assert both["n_events_simulated"] == 3 and both["real_median"] == [0.1, 0.7]
+    # A side without real events has no interval and flags nothing.
+    empty = compare_profiles(simulated, {"left": np.zeros((0, 2)), "right": real["right"]},
+                             resamples=10, level=0.9, seed=0, offsets_s=(-1.0, 0.0))
+    assert empty["left"]["real_ci_low"] == [None, None] and empty["left"]["outside_s"] == []
+
+
+def test_noise_shift_measures_each_variant_against_the_simulated() -> None:
+    from laneintent.evaluation.fidelity import noise_shift
+
+    simulated = np.arange(0.0, 11.0)
+    out = noise_shift(simulated, simulated.copy(), simulated + 2.0)
+    assert out["simulated"] == {"p10": 1.0, "p50": 5.0, "p90": 9.0}
+    assert "ks_to_simulated" not in out["simulated"]
+    assert out["real"]["ks_to_simulated"] == 0.0
+    assert out["real_noisy"]["p50"] == 7.0
+    assert out["real_noisy"]["ks_to_simulated"] == pytest.approx(2 / 11, abs=1e-4)

@@ -142,3 +142,14 @@ def test_fidelity_figure(tmp_path: Path) -> None:
                                  tmp_path / "plots" / "fidelity.png", title="sim vs real")
     assert path == tmp_path / "plots" / "fidelity.png"
     assert path.read_bytes()[:8] == PNG
+
+
+def test_profile_figure_draws_sides_with_unobserved_offsets(tmp_path: Path) -> None:
+    from laneintent.evaluation.plots import write_profile_figure
+
+    entry = {"n_events_simulated": 4, "n_events_real": 2, "simulated_median": [0.1, 0.8],
+             "real_median": [None, 0.6], "real_ci_low": [None, 0.4], "real_ci_high": [None, 0.9]}
+    profile = {"offsets_s": [-1.0, 0.0], "bootstrap_level": 0.95, "left": entry,
+               "right": entry, "both": entry}
+    path = write_profile_figure(profile, tmp_path / "sub" / "profile.png", "title")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 1000

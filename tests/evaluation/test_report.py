@@ -150,3 +150,28 @@ def test_fidelity_section_tables_the_left_right_balance() -> None:
     lines = lines_of(fidelity=fidelity)
     assert "| i80 | 30 / 0 (–) | – | – |" in lines
     assert "| us101 | 18 / 10 (1.8) | 5 / 8 (0.6) | 550 / 350 (1.6) |" in lines
+
+
+def test_fidelity_section_tables_the_lane_change_profile_and_the_added_noise() -> None:
+    entry = {"n_events_simulated": 40, "n_events_real": 4, "n_observed_simulated": [40, 40],
+             "n_observed_real": [3, 4], "simulated_median": [0.2, 0.8],
+             "real_median": [0.1, None], "real_ci_low": [0.05, None],
+             "real_ci_high": [0.3, None], "outside_s": []}
+    fidelity = {"measures": {}, "lane_changes_per_vehicle": {},
+                "lane_change_profile": {"offsets_s": [-1.0, 0.0], "bootstrap_level": 0.95,
+                                        "left": entry, "right": entry,
+                                        "both": {**entry, "outside_s": [-1.0]}},
+                "added_noise_lk_abs_v_y": {
+                    "simulated": {"p10": 0.0, "p50": 0.09, "p90": 0.3},
+                    "real": {"p10": 0.0, "p50": 0.094, "p90": 0.42, "ks_to_simulated": 0.07},
+                    "real_noisy": {"p10": 0.1, "p50": 0.44, "p90": 1.23,
+                                   "ks_to_simulated": 0.56}}}
+    lines = lines_of(fidelity=fidelity)
+    assert ("| -1.0 | 0.200 | 0.100 [0.050, 0.300] (n=3) | 0.200 | 0.100 [0.050, 0.300] (n=3) "
+            "| 0.200 | 0.100 [0.050, 0.300] (n=3) |") in lines
+    assert ("| +0.0 | 0.800 | – [–, –] (n=4) | 0.800 | – [–, –] (n=4) | 0.800 "
+            "| – [–, –] (n=4) |") in lines
+    assert ("Simulated median outside the real interval at (s): both: -1.0; left: none; "
+            "right: none.") in lines
+    noise = next(line for line in lines if line.startswith("Lane keepers' |v_y|"))
+    assert "with the added noise of `transfer.added_noise` 0.440 / 1.230 (KS 0.560)" in noise

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from laneintent.errors import DataError
@@ -40,3 +41,27 @@ def test_the_compared_site_is_us101_when_trained_on_it_else_the_first() -> None:
     assert compared_site(("i80", "us101")) == "us101"
     assert compared_site(("highd",)) == "highd"
     assert compared_site(("i80", "highd")) == "i80"
+
+
+def test_missing_trajectories_of_the_compared_site_are_one_line(tmp_path: Path) -> None:
+    from stages.transfer import site_recordings
+
+    (tmp_path / "us101").mkdir()
+    (tmp_path / "us101" / "geometry.json").write_text("{}")
+    with pytest.raises(DataError) as caught:
+        site_recordings(tmp_path, "us101")
+    assert str(caught.value) == (f"{tmp_path / 'us101'}: no trajectory files of the site us101 "
+                                 "(run the download stage)")
+
+
+def test_the_real_samples_profile_holds_every_event_of_the_sample() -> None:
+    from laneintent.data.reference import load_reference_sample, reference_geometry
+    from stages.transfer import table_profiles
+
+    # The sample's 20 left and 15 right changes (its README), each at the 11 offsets; every
+    # event is observed at its crossing (offset 0), where it moves sideways.
+    profile = table_profiles(load_reference_sample().table, reference_geometry().interim_lanes,
+                             5)
+    assert profile["left"].shape == (20, 11) and profile["right"].shape == (15, 11)
+    crossing = np.vstack([profile["left"], profile["right"]])[:, 8]
+    assert not np.isnan(crossing).any() and np.median(crossing) > 0.3

@@ -24,6 +24,14 @@ here is a gap in what the model learns from:
     the real sample (US-101 only) and the paper-derived target
     (:data:`laneintent.evaluation.paper.LANE_CHANGE_EVENTS`). The classifier's LCR recall
     depends on it: a simulation short of right changes trains a model that rarely says LCR.
+``lane_change_profile``
+    Per side, the median |v_y| of lane changes at fixed times before and after the crossing
+    (:data:`PROFILE_OFFSETS_S`), one value per *event* from its own track
+    (:func:`lane_change_profiles`), with a bootstrap interval over the real events
+    (:func:`compare_profiles`). The window measures above need 4 s of history before each
+    TTLC, which the real sample's short excerpts seldom give (2-12 windows per bin); every
+    event observed at an offset counts here, so this is the measure of a change's lateral
+    shape. Windows see the offsets <= 0.
 
 :func:`compare` gives both sides' quantiles, the ratio of medians and 90th percentiles, the
 Wasserstein-1 distance (in the measure's unit) and the two-sample Kolmogorov-Smirnov statistic.
@@ -31,18 +39,23 @@ Wasserstein-1 distance (in the measure's unit) and the two-sample Kolmogorov-Smi
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import warnings
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 from scipy.stats import ks_2samp, wasserstein_distance
 
 from laneintent.data.labels import LCL, LCR, LK
-from laneintent.data.schema import FEATURE_NAMES
+from laneintent.data.lanechanges import LEFT, RIGHT, find_lane_changes
+from laneintent.data.schema import FEATURE_NAMES, FRAME_PERIOD_S
 from laneintent.data.windows.io import WindowSet
 
 TTLC_BINS_S = ((0.0, 1.0), (1.0, 2.0), (2.0, 3.0), (3.0, 4.0))
 """TTLC bins of the lane-change measures, ``(a, b]``."""
 QUANTILES = (0.1, 0.5, 0.9)
+PROFILE_OFFSETS_S = (-4.0, -3.5, -3.0, -2.5, -2.0, -1.5, -1.0, -0.5, 0.0, 0.5, 1.0)
+"""Times from the crossing (s; 0: first frame in the new lane) of :func:`lane_change_profiles`."""
+PROFILE_SIDES = ("left", "right", "both")
 
 _Y = FEATURE_NAMES.index("y")
 _D_Y = FEATURE_NAMES.index("d_y")
@@ -116,6 +129,23 @@ def compare(simulated: Mapping[str, np.ndarray], real: Mapping[str, np.ndarray]
     return result
 
 
+def noise_shift(simulated: np.ndarray, real: np.ndarray, noisy: np.ndarray
+                ) -> dict[str, dict[str, float | None]]:
+    """One measure (e.g. lane keepers' |v_y|) of the simulated training data, the real sample
+    as recorded and the sample with added tracking noise: quantiles of each, and each real
+    variant's KS statistic against the simulated data (how far from what the model learnt)."""
+    summary: dict[str, dict[str, float | None]] = {}
+    for name, values in (("simulated", simulated), ("real", real), ("real_noisy", noisy)):
+        values = np.asarray(values, dtype=np.float64)
+        entry: dict[str, float | None] = dict(_quantiles(values))
+        if name != "simulated":
+            both = len(values) > 0 and len(simulated) > 0
+            entry["ks_to_simulated"] = (round(float(ks_2samp(values, simulated).statistic), 4)
+                                        if both else None)
+        summary[name] = entry
+    return summary
+
+
 def _events(left: int, right: int) -> dict[str, object]:
     return {"left": int(left), "right": int(right),
             "left_per_right": round(left / right, 3) if right else None}
@@ -142,16 +172,110 @@ def direction_balance(simulated: Mapping[str, tuple[int, int]],
     return balance
 
 
+def lane_change_profiles(vehicle: np.ndarray, frame: np.ndarray, local_x: np.ndarray,
+                         lane_id: np.ndarray, interim_lanes: frozenset[int] | set[int],
+                         min_dwell_frames: int,
+                         offsets_s: Sequence[float] = PROFILE_OFFSETS_S) -> dict[str, np.ndarray]:
+    """|v_y| of every lane change at fixed times from its crossing, per side.
+
+    Rows of shape ``(N,)`` sorted by (vehicle, frame), as canonical tables are; events as
+    ``preprocess`` finds them (:func:`laneintent.data.lanechanges.find_lane_changes`). ``v_y``
+    is the lateral velocity ``preprocess`` gives the classifier without smoothing: the backward
+    difference ``(x[i] - x[i-1]) / 0.1 s`` between the vehicle's rows at frames ``f`` and
+    ``f - 1``. Returns
+    ``{"left": (n_left, K), "right": (n_right, K)}`` for the ``K`` offsets, NaN where the track
+    has no row at that offset or none in the frame before it.
+    """
+    vehicle, frame = np.asarray(vehicle), np.asarray(frame).astype(np.int64)
+    local_x = np.asarray(local_x, dtype=np.float64)
+    events = find_lane_changes(vehicle, frame, lane_id, interim_lanes, min_dwell_frames)
+    steps = np.rint(np.asarray(offsets_s) / FRAME_PERIOD_S).astype(np.int64)
+    speed = np.full((len(events), len(steps)), np.nan)
+    if len(events) == 0:
+        return {"left": speed, "right": speed}
+    # Rows are found by (vehicle, frame), so tracks with missing frames are read right.
+    span = int(frame.max()) - int(frame.min()) + 2 + 2 * int(np.abs(steps).max())
+    base = int(frame.min()) - int(np.abs(steps).max()) - 1
+    key = vehicle.astype(np.int64) * span + (frame.astype(np.int64) - base)
+    event_key = events.vehicle_id.astype(np.int64) * span + (events.frame - base)
+
+    def row_of(wanted: np.ndarray) -> np.ndarray:
+        at = np.clip(np.searchsorted(key, wanted), 0, len(key) - 1)
+        return np.where(key[at] == wanted, at, -1)
+
+    for column, step in enumerate(steps):
+        at, before = row_of(event_key + step), row_of(event_key + step - 1)
+        observed = (at >= 0) & (before >= 0)
+        velocity = np.abs(local_x[at] - local_x[before]) / FRAME_PERIOD_S
+        speed[:, column] = np.where(observed, velocity, np.nan)
+    return {"left": speed[events.direction == LEFT], "right": speed[events.direction == RIGHT]}
+
+
+def _nanmedian(values: np.ndarray, axis: int) -> np.ndarray:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns stay NaN
+        return np.nanmedian(values, axis=axis)
+
+
+def _rounded(values: np.ndarray) -> list[float | None]:
+    return [None if np.isnan(v) else round(float(v), 4) for v in values]
+
+
+def compare_profiles(simulated: Mapping[str, np.ndarray], real: Mapping[str, np.ndarray], *,
+                     resamples: int, level: float, seed: int,
+                     offsets_s: Sequence[float] = PROFILE_OFFSETS_S) -> dict[str, object]:
+    """Simulated against real :func:`lane_change_profiles`, per side and both sides pooled.
+
+    Per side: events and observed events per offset on both sides, the median |v_y| per
+    offset, the real median's percentile bootstrap interval (``resamples`` resamples of the
+    real events at ``level``; one real event carries all its offsets, so an event is the unit)
+    and ``outside_s``, the offsets where the simulated median lies outside that interval.
+    """
+    offsets = [float(o) for o in offsets_s]
+    result: dict[str, object] = {"offsets_s": offsets, "bootstrap_level": level}
+    rng = np.random.default_rng(seed)
+    for side in PROFILE_SIDES:
+        sides = ("left", "right") if side == "both" else (side,)
+        sim = np.vstack([simulated[s] for s in sides]).reshape(-1, len(offsets))
+        ref = np.vstack([real[s] for s in sides]).reshape(-1, len(offsets))
+        sim_median, ref_median = _nanmedian(sim, 0), _nanmedian(ref, 0)
+        low = high = np.full(len(offsets), np.nan)
+        if len(ref):
+            draws = rng.integers(0, len(ref), size=(resamples, len(ref)))
+            medians = _nanmedian(ref[draws], 1)
+            tail = (1.0 - level) / 2.0
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                low, high = np.nanquantile(medians, [tail, 1.0 - tail], axis=0)
+        outside = (sim_median < low) | (sim_median > high)
+        result[side] = {
+            "n_events_simulated": int(len(sim)),
+            "n_events_real": int(len(ref)),
+            "n_observed_simulated": np.sum(~np.isnan(sim), axis=0).astype(int).tolist(),
+            "n_observed_real": np.sum(~np.isnan(ref), axis=0).astype(int).tolist(),
+            "simulated_median": _rounded(sim_median),
+            "real_median": _rounded(ref_median),
+            "real_ci_low": _rounded(low),
+            "real_ci_high": _rounded(high),
+            "outside_s": [o for o, out in zip(offsets, outside, strict=True) if out],
+        }
+    return result
+
+
 def fidelity_report(simulated: Mapping[str, np.ndarray], real: Mapping[str, np.ndarray],
                     lane_changes_per_vehicle: Mapping[str, float],
                     lane_change_direction: Mapping[str, object] | None = None,
+                    lane_change_profile: Mapping[str, object] | None = None,
                     ) -> dict[str, object]:
     """``metrics/fidelity.json`` from both sides' :func:`window_measures`: every measure
-    compared, plus lane changes per vehicle and (given) :func:`direction_balance`."""
+    compared, plus lane changes per vehicle and (given) :func:`direction_balance` and
+    :func:`compare_profiles`."""
     report: dict[str, object] = {
         "measures": compare(simulated, real),
         "lane_changes_per_vehicle": dict(lane_changes_per_vehicle),
     }
     if lane_change_direction is not None:
         report["lane_change_direction"] = dict(lane_change_direction)
+    if lane_change_profile is not None:
+        report["lane_change_profile"] = dict(lane_change_profile)
     return report

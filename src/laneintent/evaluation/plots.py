@@ -223,12 +223,7 @@ def write_fidelity_figure(sim: Mapping[str, np.ndarray], ref: Mapping[str, np.nd
         ax.set_xlabel("TTLC (s)")
         ax.set_ylabel(label)
         ax.legend(fontsize=8)
-    fig.suptitle(title)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    _save(fig, path)
-    return path
+    return _save_with_title(fig, path, title)
 
 
 def transfer_detection_rows(simulated: dict, real: dict, noisy: dict | None = None
@@ -278,6 +273,50 @@ def write_transfer_figure(rows: list[dict[str, object]], path: Path, title: str)
     ax.grid(alpha=0.3)
     ax.legend()
     ax.set_title(title)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    _save(fig, path)
+    return path
+
+
+def write_profile_figure(profile: Mapping[str, Any], path: Path, title: str) -> Path:
+    """Lane changes' median |v_y| against the time from the crossing (PNG), simulated against
+    real with the real median's interval, per side; from
+    :func:`laneintent.evaluation.fidelity.compare_profiles`."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from laneintent.evaluation.fidelity import PROFILE_SIDES
+    offsets = np.asarray(profile["offsets_s"], dtype=float)
+    fig, axes = plt.subplots(1, len(PROFILE_SIDES), figsize=(13, 4), sharey=True)
+    for ax, side in zip(axes, PROFILE_SIDES, strict=True):
+        entry = profile[side]
+
+        def column(key: str, entry: Mapping[str, Any] = entry) -> np.ndarray:
+            return np.array([np.nan if v is None else v for v in entry[key]], dtype=float)
+
+        ax.plot(offsets, column("simulated_median"), "-o", color="tab:blue",
+                label=f"simulated ({entry['n_events_simulated']} events)")
+        ax.plot(offsets, column("real_median"), "--s", color="tab:red",
+                label=f"real ({entry['n_events_real']} events)")
+        level = round(100 * profile["bootstrap_level"])
+        ax.fill_between(offsets, column("real_ci_low"), column("real_ci_high"), color="tab:red",
+                        alpha=0.15, label=f"real, {level} % interval")
+        ax.axvline(0.0, color="grey", linewidth=0.8)
+        ax.axvspan(0.0, offsets.max(), color="grey", alpha=0.08)
+        ax.set_title(f"{side} changes")
+        ax.set_xlabel("time from the crossing (s); windows end before 0")
+        ax.legend(fontsize=8, loc="upper left")
+    axes[0].set_ylabel("median |v_y| (m/s)")
+    return _save_with_title(fig, path, title)
+
+
+def _save_with_title(fig: Any, path: Path, title: str) -> Path:
+    """Title a multi-panel figure, lay it out and save it as ``path`` (parents created)."""
+    fig.suptitle(title)
+    fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     _save(fig, path)

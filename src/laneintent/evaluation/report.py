@@ -226,6 +226,45 @@ def _fidelity(fidelity: Mapping[str, Any]) -> list[str]:
             cells = [_events_cell(entry.get(side)) for side in ("simulated", "real", "target")]
             lines.append(f"| {site} | " + " | ".join(cells) + " |")
         lines.append("")
+    profile = fidelity.get("lane_change_profile")
+    if profile:
+        lines += _profile(profile)
+    noisy = fidelity.get("added_noise_lk_abs_v_y")
+    if noisy:
+        lines += ["Lane keepers' |v_y| (m/s, median / 90th percentile; KS to the simulated "
+                  f"training data): simulated {_f(noisy['simulated']['p50'])} / "
+                  f"{_f(noisy['simulated']['p90'])}; the real sample as recorded "
+                  f"{_f(noisy['real']['p50'])} / {_f(noisy['real']['p90'])} "
+                  f"(KS {_f(noisy['real']['ks_to_simulated'])}); with the added noise of "
+                  f"`transfer.added_noise` {_f(noisy['real_noisy']['p50'])} / "
+                  f"{_f(noisy['real_noisy']['p90'])} "
+                  f"(KS {_f(noisy['real_noisy']['ks_to_simulated'])}).", ""]
+    return lines
+
+
+def _profile(profile: Mapping[str, Any]) -> list[str]:
+    """The lane-change lateral profile table of ``fidelity.lane_change_profile``."""
+    level = round(100 * profile["bootstrap_level"])
+    sides = ("both", "left", "right")
+    counts = ", ".join(f"{side} {profile[side]['n_events_simulated']} / "
+                       f"{profile[side]['n_events_real']}" for side in sides)
+    lines = ["Lane changes' median |v_y| (m/s) around the crossing, one value per event from "
+             f"its own track (events simulated / real: {counts}); real: median "
+             f"[{level} % interval over events]:", "",
+             "| time from crossing (s) | " + " | ".join(f"{side} sim | {side} real"
+                                                       for side in sides) + " |",
+             "|---" * (1 + 2 * len(sides)) + "|"]
+    for i, offset in enumerate(profile["offsets_s"]):
+        cells = []
+        for side in sides:
+            entry = profile[side]
+            cells += [_f(entry["simulated_median"][i]),
+                      f"{_f(entry['real_median'][i])} [{_f(entry['real_ci_low'][i])}, "
+                      f"{_f(entry['real_ci_high'][i])}] (n={entry['n_observed_real'][i]})"]
+        lines.append(f"| {offset:+.1f} | " + " | ".join(cells) + " |")
+    outside = "; ".join(f"{side}: " + (", ".join(f"{o:+.1f}" for o in profile[side]["outside_s"])
+                                       or "none") for side in sides)
+    lines += ["", f"Simulated median outside the real interval at (s): {outside}.", ""]
     return lines
 
 
