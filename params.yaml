@@ -118,7 +118,8 @@ mcbe:
   n_estimators: 5             # base learners (paper: up to 20; gains flatten after 5)
   # shared by evidence, not habit (README "One autoencoder per member", seeds 0-2): per_learner
   # wins claim (a) (beta 5 vs 1 LK precision +0.009 [0.005, 0.013] against +0.004, not shown) at
-  # 1.06x the fit time, but predicts 10x slower (22.8 against 2.3 ms per vehicle, benchmarks/predict.py).
+  # 1.06x the fit time, but its five LSTMs score 4.7x slower in batch (6,120 against 28,466 windows/s,
+  # benchmarks/predict.py) and one vehicle in 7.8 against 3.2 ms.
   encoder_placement: shared   # shared (one AE from train_ae) | per_learner (Algorithm 1: one AE per member)
   static_features: true       # AE-SVM* (encoding + 7 one-hot static features) vs AE-SVM
   n_jobs: 1

@@ -183,3 +183,45 @@ def test_fast_path_equals_the_members_own_probabilities(
         np.testing.assert_allclose(predictor.predict_windows(data.sequences[:1],
                                                              data.static[:1]),
                                    expected[:1], rtol=0, atol=1e-10)
+
+
+@pytest.fixture(scope="module")
+def per_learner(trained: tuple[Path, Path, pa.Table],
+                tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The scene's models with one (fine-tuned) autoencoder per member."""
+    models, windows, _ = trained
+    train = load_window_set([windows], None)
+    mcbe = MCBEConfig(n_estimators=2, encoder_placement="per_learner")
+    ensemble = fit_ensemble(train, mcbe, AE, None, seed=0,
+                            warm_start=models / "ae" / AUTOENCODER_FILE)
+    out = tmp_path_factory.mktemp("per_learner") / "models"
+    import shutil
+
+    shutil.copytree(models / "ae", out / "ae")
+    save_ensemble(out / "mcbe", ensemble)
+    write_manifest(out / "mcbe", mcbe=mcbe, train_ae=AE, preprocess=CONFIG, sites=("us101",))
+    return out
+
+
+def test_per_learner_fast_path_equals_the_pipelines(per_learner: Path,
+                                                    trained: tuple[Path, Path, pa.Table]) -> None:
+    _, windows, _ = trained
+    data = load_window_set([windows], None)
+    for n_members in (None, 1):
+        predictor = Predictor.load(per_learner, n_members=n_members)
+        assert predictor.encoder is None and predictor._members is not None
+        assert len(predictor._members) == (n_members or 2)
+        rows = classifier_input(data, predictor.mcbe, None)
+        expected = predictor.ensemble.predict_proba(rows, n_members=n_members)
+        # The members differ (each encoder fine-tuned on its own bag), so a fast path that
+        # used one member's encoder for all would not match.
+        first, second = predictor.ensemble.estimators_[:2] if n_members is None else (None, None)
+        if first is not None:
+            assert not np.allclose(first.predict_proba(rows), second.predict_proba(rows))
+        got = predictor.predict_windows(data.sequences, data.static)
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(predictor.predict_windows(data.sequences[:1],
+                                                             data.static[:1]),
+                                   expected[:1], rtol=0, atol=1e-6)
+    with pytest.raises(ValueError, match=r"n_members must be an integer in \[1, 2\], got 3"):
+        Predictor.load(per_learner, n_members=3)
