@@ -112,5 +112,18 @@ def test_rows_outside_every_bag_are_never_read_by_fit() -> None:
 
 def test_planned_bags_refuse_one_class() -> None:
     ensemble = MultiClassBalancingEnsemble(n_estimators=2, random_state=0)
-    with pytest.raises(ValueError, match="at least 2 classes in y to balance; got 1"):
+    with pytest.raises(ValueError, match=r"^MultiClassBalancingEnsemble needs at least 2 "
+                                         r"classes in y to balance; got 1$"):
         ensemble.planned_bags(np.full(10, LK))
+
+
+def test_planned_bags_of_two_classes_are_the_fitted_bags() -> None:
+    # Two classes are enough to balance: 3 minority rows, each bag 3 of the 9 majority ones.
+    y = np.array([LK] * 9 + [LCL] * 3)
+    ensemble = MultiClassBalancingEnsemble(n_estimators=2, random_state=0)
+    planned = ensemble.planned_bags(y)
+    fitted = ensemble.fit(np.arange(24.0).reshape(12, 2), y).bags_
+    assert [len(bag) for bag in planned] == [6, 6]
+    for bag, fitted_bag in zip(planned, fitted, strict=True):
+        np.testing.assert_array_equal(bag, fitted_bag)
+        assert set(range(9, 12)) <= set(bag.tolist())
