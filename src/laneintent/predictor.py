@@ -107,7 +107,7 @@ class Predictor:
             return self._scorer.predict_proba(rows, self.n_members)
         if self._members is not None:
             # Per-learner placement: each member's own encoder and linear SVM, the soft vote
-            # taken here, without the Pipeline's per-call validation (10x the LSTMs' cost).
+            # taken here, without the Pipeline's per-call validation (it cost more than the LSTMs).
             member_static = static if self.mcbe.static_features else None
             total = np.zeros((len(sequences), len(CLASS_NAMES)))
             for member_encoder, device, scorer in self._members:

@@ -196,7 +196,7 @@ def lane_change_profiles(vehicle: np.ndarray, frame: np.ndarray, local_x: np.nda
     # Rows are found by (vehicle, frame), so tracks with missing frames are read right.
     span = int(frame.max()) - int(frame.min()) + 2 + 2 * int(np.abs(steps).max())
     base = int(frame.min()) - int(np.abs(steps).max()) - 1
-    key = vehicle.astype(np.int64) * span + (frame.astype(np.int64) - base)
+    key = vehicle.astype(np.int64) * span + (frame - base)
     event_key = events.vehicle_id.astype(np.int64) * span + (events.frame - base)
 
     def row_of(wanted: np.ndarray) -> np.ndarray:
