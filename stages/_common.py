@@ -12,7 +12,7 @@ from typing import Any, TypeVar
 import yaml
 
 from laneintent.config import SECTIONS, check_sections, parse_section
-from laneintent.errors import ConfigError, LaneintentError
+from laneintent.errors import ConfigError, DataError, LaneintentError
 
 T = TypeVar("T")
 
@@ -64,3 +64,17 @@ def run_stage(main: Callable[[], None]) -> None:
             raise
         print(f"error: {exc}", file=sys.stderr)
         raise SystemExit(1) from None
+
+
+def site_recording_files(raw: Path, site: str) -> list[Path]:
+    """The trajectory tables of ``site`` under ``raw`` (download's output), in name order
+    (chronological for NGSIM periods)."""
+    site_dir = raw / site
+    if not site_dir.is_dir():
+        raise DataError(f"no trajectories of the site {site} (run the download stage)",
+                        path=site_dir)
+    files = sorted(site_dir.glob("*.parquet"))
+    if not files:
+        raise DataError(f"no trajectory files (*.parquet) of the site {site} "
+                        "(run the download stage)", path=site_dir)
+    return files

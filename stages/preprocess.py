@@ -23,21 +23,9 @@ from laneintent.artifacts import atomic_directory, write_json
 from laneintent.data.sites import geometry_for_recording
 from laneintent.data.windows.extract import keep_freed_memory, preprocess_site, summarise_site
 from laneintent.data.windows.labels import SKIP_REASONS
-from laneintent.errors import DataError
-from stages._common import PARAMS_OPTION_HELP, run_stage, stage_configs
+from stages._common import PARAMS_OPTION_HELP, run_stage, site_recording_files, stage_configs
 
 app = typer.Typer(add_completion=False, help=__doc__)
-
-
-def recording_files(site_dir: Path) -> list[Path]:
-    """The recording files of one site, in name order (chronological for NGSIM periods)."""
-    if not site_dir.is_dir():
-        raise DataError("no trajectories for this site (run the download stage first)",
-                        path=site_dir)
-    files = sorted(site_dir.glob("*.parquet"))
-    if not files:
-        raise DataError("no recording files (*.parquet)", path=site_dir)
-    return files
 
 
 @app.command()
@@ -52,7 +40,7 @@ def main(
     def run() -> None:
         keep_freed_memory()
         base, config = stage_configs(params, "base", "preprocess")
-        sites = {site: recording_files(raw / site) for site in base.sites}
+        sites = {site: site_recording_files(raw, site) for site in base.sites}
         geometries = {site: [geometry_for_recording(path) for path in files]
                       for site, files in sites.items()}
         report: dict[str, object] = {"skip_reasons": list(SKIP_REASONS), "sites": {}}

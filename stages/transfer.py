@@ -60,7 +60,7 @@ from laneintent.evaluation.plots import (
 from laneintent.experiments.ae_svm import load_shared_encoder, member_probabilities
 from laneintent.experiments.transfer import reference_windows, score_windows, with_added_noise
 from laneintent.models.archive import load_ensemble
-from stages._common import PARAMS_OPTION_HELP, run_stage, stage_configs
+from stages._common import PARAMS_OPTION_HELP, run_stage, site_recording_files, stage_configs
 
 app = typer.Typer(add_completion=False, help=__doc__)
 
@@ -185,15 +185,6 @@ def trajectory_profiles(files: list[Path], min_dwell_frames: int) -> dict[str, n
             for side in ("left", "right")}
 
 
-def site_recordings(raw: Path, site: str) -> list[Path]:
-    """The trajectory files of ``site`` under ``raw`` (download's output), in name order."""
-    files = sorted((raw / site).glob("*.parquet"))
-    if not files:
-        raise DataError(f"no trajectory files of the site {site} (run the download stage)",
-                        path=raw / site)
-    return files
-
-
 def fidelity_of(windows: Path, raw: Path, totals: dict[str, dict[str, float]], site: str,
                 sample: Recording, real_windows: dict[str, WindowSet],
                 configs: TransferConfigs, seed: int) -> tuple[dict, dict, dict, dict]:
@@ -220,7 +211,7 @@ def fidelity_of(windows: Path, raw: Path, totals: dict[str, dict[str, float]], s
     simulated_measures = window_measures(simulated_windows, preprocess.synthetic_ahead_m)
     real_measures = window_measures(real_windows["clean"], preprocess.synthetic_ahead_m)
     profile = compare_profiles(
-        trajectory_profiles(site_recordings(raw, site), preprocess.min_dwell_frames),
+        trajectory_profiles(site_recording_files(raw, site), preprocess.min_dwell_frames),
         table_profiles(sample.table, reference_geometry().interim_lanes,
                        preprocess.min_dwell_frames),
         resamples=settings.bootstrap_resamples, level=settings.bootstrap_level, seed=seed)

@@ -38,12 +38,8 @@ def _member_paths(ensemble: MultiClassBalancingEnsemble, mcbe: MCBEConfig,
     when a member's SVM is not linear (then the ensemble scores itself)."""
     if mcbe.encoder_placement != "per_learner":
         return None
-    total = len(ensemble.estimators_)
-    k = total if n_members is None else n_members
-    if not 1 <= k <= total:
-        raise ValueError(f"n_members must be an integer in [1, {total}], got {n_members!r}")
     paths = []
-    for member in ensemble.estimators_[:k]:
+    for member in ensemble.used_members(n_members):
         steps = dict(member.steps)
         scorer = LinearEnsembleScorer.from_members([steps["svm"]], ensemble.classes_)
         if scorer is None:

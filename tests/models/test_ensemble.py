@@ -119,6 +119,18 @@ def test_first_k_members_equal_an_ensemble_of_k() -> None:
         full.predict_proba(X, n_members=6)
 
 
+def test_used_members_are_the_first_k_in_fitting_order() -> None:
+    X, y = _data({0: 20, 1: 90, 2: 25})
+    model = MultiClassBalancingEnsemble(make_svm("linear_primal"), n_estimators=4,
+                                        random_state=2).fit(X, y)
+    assert model.used_members() == model.estimators_
+    used = model.used_members(2)
+    assert len(used) == 2 and used[0] is model.estimators_[0] and used[1] is model.estimators_[1]
+    for bad in (0, 5, 2.0):
+        with pytest.raises(ValueError, match=r"n_members must be an integer in \[1, 4\]"):
+            model.used_members(bad)
+
+
 def test_one_member_equals_its_base_estimator_on_the_same_bag() -> None:
     X, y = _data({0: 20, 1: 90, 2: 25})
     base = make_svm("linear_primal", C=0.3)

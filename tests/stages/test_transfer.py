@@ -43,17 +43,6 @@ def test_the_compared_site_is_us101_when_trained_on_it_else_the_first() -> None:
     assert compared_site(("i80", "highd")) == "i80"
 
 
-def test_missing_trajectories_of_the_compared_site_are_one_line(tmp_path: Path) -> None:
-    from stages.transfer import site_recordings
-
-    (tmp_path / "us101").mkdir()
-    (tmp_path / "us101" / "geometry.json").write_text("{}")
-    with pytest.raises(DataError) as caught:
-        site_recordings(tmp_path, "us101")
-    assert str(caught.value) == (f"{tmp_path / 'us101'}: no trajectory files of the site us101 "
-                                 "(run the download stage)")
-
-
 def test_the_real_samples_profile_holds_every_event_of_the_sample() -> None:
     from laneintent.data.reference import load_reference_sample, reference_geometry
     from stages.transfer import table_profiles

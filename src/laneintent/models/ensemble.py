@@ -259,6 +259,17 @@ class MultiClassBalancingEnsemble(ClassifierMixin, BaseEstimator):
                              f"got {len(classes)}")
         return [bag for bag, _ in self._draw_bags(y_index)[1]]
 
+    def used_members(self, n_members: int | None = None) -> list[Any]:
+        """The first ``n_members`` fitted members (all when ``None``), in fitting order.
+
+        Raises
+        ------
+        ValueError
+            If ``n_members`` is not an integer in ``[1, n_estimators]``.
+        """
+        check_is_fitted(self)
+        return self.estimators_[:self._n_members(n_members)]
+
     def _n_members(self, n_members: int | None) -> int:
         total = len(self.estimators_)
         if n_members is None:
@@ -287,8 +298,7 @@ class MultiClassBalancingEnsemble(ClassifierMixin, BaseEstimator):
         Predictor`); it does not follow later changes of the members.
         """
         check_is_fitted(self)
-        k = self._n_members(n_members)
-        return LinearEnsembleScorer.from_members(self.estimators_[:k], self.classes_)
+        return LinearEnsembleScorer.from_members(self.used_members(n_members), self.classes_)
 
     def predict_proba_members(self, X: Any, n_members: int | None = None) -> np.ndarray:
         """Class probabilities of each of the first ``n_members`` members.

@@ -1,0 +1,38 @@
+"""Helpers shared by the stage commands (``stages/_common.py``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from laneintent.errors import DataError
+from stages._common import site_recording_files
+
+
+def test_site_recording_files_are_the_sites_tables_in_name_order(tmp_path: Path) -> None:
+    site = tmp_path / "us101"
+    site.mkdir()
+    for name in ("0820am-0835am.parquet", "0750am-0805am.parquet", "0805am-0820am.parquet"):
+        (site / name).write_bytes(b"")
+    (site / "geometry.json").write_text("{}")
+    (tmp_path / "i80").mkdir()
+    (tmp_path / "i80" / "0400pm-0415pm.parquet").write_bytes(b"")
+    assert [path.name for path in site_recording_files(tmp_path, "us101")] == [
+        "0750am-0805am.parquet", "0805am-0820am.parquet", "0820am-0835am.parquet"]
+
+
+def test_a_site_never_downloaded_is_one_line(tmp_path: Path) -> None:
+    with pytest.raises(DataError) as caught:
+        site_recording_files(tmp_path, "i80")
+    assert str(caught.value) == (f"{tmp_path / 'i80'}: no trajectories of the site i80 "
+                                 "(run the download stage)")
+
+
+def test_a_site_without_tables_is_one_line(tmp_path: Path) -> None:
+    (tmp_path / "us101").mkdir()
+    (tmp_path / "us101" / "geometry.json").write_text("{}")
+    with pytest.raises(DataError) as caught:
+        site_recording_files(tmp_path, "us101")
+    assert str(caught.value) == (f"{tmp_path / 'us101'}: no trajectory files (*.parquet) of the "
+                                 "site us101 (run the download stage)")
