@@ -4,6 +4,7 @@ stages:
     deps:
       - stages/download.py
       - stages/_common.py
+      - src/laneintent/experiments/parallel.py
       - src/laneintent/config
       - src/laneintent/data/schema.py
       - src/laneintent/data/sites.py
@@ -66,6 +67,8 @@ stages:
     deps:
       - stages/preprocess.py
       - stages/_common.py
+      - src/laneintent/experiments/parallel.py
+      - src/laneintent/processes.py
       - src/laneintent/artifacts.py
       - src/laneintent/config
       - src/laneintent/errors.py
@@ -163,6 +166,8 @@ stages:
     deps:
       - stages/train_ae.py
       - stages/_common.py
+      - src/laneintent/experiments/parallel.py
+      - src/laneintent/processes.py
       - stages/_models.py
       - src/laneintent/models/checkpoints.py
       - src/laneintent/experiments/shared_ae.py
@@ -196,6 +201,8 @@ stages:
     deps:
       - stages/train_mcbe.py
       - stages/_common.py
+      - src/laneintent/experiments/parallel.py
+      - src/laneintent/processes.py
       - stages/_models.py
       - src/laneintent/models/checkpoints.py
       - src/laneintent/models/archive.py
@@ -252,6 +259,8 @@ stages:
     deps:
       - stages/evaluate.py
       - stages/_common.py
+      - src/laneintent/experiments/parallel.py
+      - src/laneintent/processes.py
       - stages/_models.py
       - src/laneintent/models/checkpoints.py
       - src/laneintent/models/archive.py
@@ -364,6 +373,8 @@ stages:
     deps:
       - stages/transfer.py
       - stages/_common.py
+      - src/laneintent/experiments/parallel.py
+      - src/laneintent/processes.py
       - src/laneintent/artifacts.py
       - src/laneintent/models/checkpoints.py
       - src/laneintent/models/archive.py
@@ -446,6 +457,7 @@ stages:
     deps:
       - stages/live.py
       - stages/_common.py
+      - src/laneintent/experiments/parallel.py
       - src/laneintent/artifacts.py
       - src/laneintent/config
       - src/laneintent/errors.py
@@ -540,6 +552,8 @@ stages:
     deps:
       - stages/report.py
       - stages/_common.py
+      - src/laneintent/experiments/parallel.py
+      - src/laneintent/processes.py
       - src/laneintent/artifacts.py
       - src/laneintent/config
       - src/laneintent/errors.py

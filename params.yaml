@@ -231,6 +231,12 @@ transfer:
     longitudinal_m: 0.3
     correlation_s: 1.0
     jitter_m: 0.05
+  # The noisy sample scored once more with its input smoothed, the model unchanged: what a
+  # simulation-trained model needs on raw NGSIM (laneintent predict --input-smoothing savgol).
+  input_smoothing:
+    method: savgol
+    window: 11
+    order: 2
 
 live:
   # The predictor inside a running SUMO scene (laneintent live): the heavy us101 recording as

@@ -13,6 +13,7 @@ import yaml
 
 from laneintent.config import SECTIONS, check_sections, parse_section
 from laneintent.errors import ConfigError, DataError, LaneintentError
+from laneintent.experiments.parallel import pin_torch_threads
 
 T = TypeVar("T")
 
@@ -54,9 +55,13 @@ def stage_configs(path: str | Path, *names: str) -> tuple[Any, ...]:
 def run_stage(main: Callable[[], None]) -> None:
     """Run ``main``; a :class:`LaneintentError` becomes ``error: <one line>`` and exit 1.
 
-    Set ``LANEINTENT_TRACEBACK=1`` to see the full traceback instead.
+    Set ``LANEINTENT_TRACEBACK=1`` to see the full traceback instead. A stage that computes
+    with torch gets a fixed thread count first (:func:`pin_torch_threads`: same results on a
+    busy machine).
     """
     logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
+    if "torch" in sys.modules:  # the stages that compute with torch import it with their code
+        pin_torch_threads()
     try:
         main()
     except LaneintentError as exc:

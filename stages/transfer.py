@@ -18,6 +18,7 @@ keepers' |v_y| with the added noise, and the figures
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -117,20 +118,26 @@ def read_simulated_result(evaluate: Path) -> dict:
 
 def score_reference(sample: Recording, ae: Path, mcbe: Path, seed: int,
                     configs: TransferConfigs) -> tuple[dict[str, dict], dict[str, WindowSet]]:
-    """The sample's windows scored as recorded (``clean``) and with added noise (``noisy``).
+    """The sample's windows scored as recorded (``clean``), with added noise (``noisy``), and
+    with added noise under ``transfer.input_smoothing`` (``noisy_smoothed``: the same model,
+    only its input smoothed).
 
     Returns the :func:`score_windows` result and the windows, per variant.
     """
     geometry = reference_geometry()
+    noisy = with_added_noise(sample.table, configs.transfer.added_noise, seed)
+    smoothed_input = dataclasses.replace(configs.preprocess,
+                                         smoothing=configs.transfer.input_smoothing)
     variants = {
-        "clean": sample.table,
-        "noisy": with_added_noise(sample.table, configs.transfer.added_noise, seed),
+        "clean": (sample.table, configs.preprocess),
+        "noisy": (noisy, configs.preprocess),
+        "noisy_smoothed": (noisy, smoothed_input),
     }
     encoder = load_shared_encoder(ae, configs.mcbe, configs.train_ae)
     ensemble = load_ensemble(mcbe)
     scored, windowed = {}, {}
-    for name, table in variants.items():
-        windowed[name] = reference_windows(table, geometry, configs.preprocess, seed)
+    for name, (table, preprocess) in variants.items():
+        windowed[name] = reference_windows(table, geometry, preprocess, seed)
         proba = member_probabilities(ensemble, windowed[name], configs.mcbe, encoder)
         scored[name] = score_windows(windowed[name], proba, configs.evaluate,
                                      configs.evaluate.event_thresholds_s, seed, "transfer")
@@ -153,6 +160,7 @@ def transfer_result(sample: Recording, config: TransferConfig, scored: dict[str,
         "summary": {
             "real": headline(clean),
             "real_noisy": headline(scored["noisy"]),
+            "real_noisy_smoothed": headline(scored["noisy_smoothed"]),
             "simulated_accuracy": simulated_accuracy,
             "accuracy_gap": simulated_accuracy - clean["balanced"]["multiclass"]["accuracy"],
         },
@@ -162,6 +170,7 @@ def transfer_result(sample: Recording, config: TransferConfig, scored: dict[str,
             "correlation_s": noise.correlation_s,
             "jitter_m": noise.jitter_m,
         },
+        "input_smoothing": dataclasses.asdict(config.input_smoothing),
         **scored,
     }
 
@@ -216,11 +225,13 @@ def fidelity_of(windows: Path, raw: Path, totals: dict[str, dict[str, float]], s
                        preprocess.min_dwell_frames),
         resamples=settings.bootstrap_resamples, level=settings.bootstrap_level, seed=seed)
     report = fidelity_report(simulated_measures, real_measures, per_vehicle, direction, profile)
-    # Why the added noise raises LK false alarms: the |v_y| lane keepers show the classifier.
-    noisy = window_measures(real_windows["noisy"], preprocess.synthetic_ahead_m)
-    report["added_noise_lk_abs_v_y"] = noise_shift(simulated_measures["lk_abs_v_y"],
-                                                   real_measures["lk_abs_v_y"],
-                                                   noisy["lk_abs_v_y"])
+    # Why the added noise raises LK false alarms, and what smoothing the input leaves of it:
+    # the |v_y| lane keepers show the classifier.
+    variants = {"real": real_measures["lk_abs_v_y"]}
+    for name in ("noisy", "noisy_smoothed"):
+        variants[f"real_{name}"] = window_measures(real_windows[name],
+                                                   preprocess.synthetic_ahead_m)["lk_abs_v_y"]
+    report["added_noise_lk_abs_v_y"] = noise_shift(simulated_measures["lk_abs_v_y"], variants)
     return {"compared_site": site, **report}, simulated_measures, real_measures, profile
 
 

@@ -104,8 +104,12 @@ def test_repro_produces_every_metric_and_says_the_data_is_simulated(repo: Path) 
     us101 = download["sites"]["us101"]["total"]
     assert profile["both"]["n_events_simulated"] == (us101["lane_changes_left"]
                                                      + us101["lane_changes_right"])
-    assert fidelity["added_noise_lk_abs_v_y"]["real_noisy"]["p50"] > (
-        fidelity["added_noise_lk_abs_v_y"]["real"]["p50"])
+    # Smoothing the noisy input takes most of the jitter's lateral "velocity" away again.
+    noise = fidelity["added_noise_lk_abs_v_y"]
+    assert noise["real_noisy"]["p50"] > noise["real_noisy_smoothed"]["p50"] > (
+        noise["real"]["p50"])
+    assert transfer["noisy_smoothed"]["class_counts"] == transfer["noisy"]["class_counts"]
+    assert transfer["input_smoothing"] == {"method": "savgol", "window": 11, "order": 2}
     report = (repo / "metrics/report.md").read_text()
     assert "The data is simulated" in report
     assert "Real-road transfer" in report and "Simulation fidelity" in report

@@ -14,11 +14,13 @@ from laneintent.config import (
     AutoencoderConfig,
     MCBEConfig,
     PreprocessConfig,
+    SmoothingConfig,
     TrainingConfig,
 )
 from laneintent.data.schema import validate_trajectories
 from laneintent.data.sites import sim_geometry
 from laneintent.data.windows.extract import preprocess_site
+from laneintent.data.windows.features import build_windows
 from laneintent.data.windows.index import TrajectoryIndex
 from laneintent.data.windows.io import load_window_set
 from laneintent.experiments.ae_svm import classifier_input, fit_ensemble, shared_encoder
@@ -154,6 +156,58 @@ def test_predict_cli_prints_and_writes(trained: tuple[Path, Path, pa.Table],
                                  str(windows)])
     assert result.exit_code == 1
     assert "model manifest not found" in result.output
+
+
+def test_input_smoothing_builds_the_trajectory_windows_with_it(
+    trained: tuple[Path, Path, pa.Table], tmp_path: Path,
+) -> None:
+    import json
+
+    import pyarrow.parquet as pq
+    from typer.testing import CliRunner
+
+    from laneintent.cli import app
+
+    models, windows, table = trained
+    savgol = SmoothingConfig(method="savgol", window=9, order=2)
+    smoothed = Predictor.load(models, input_smoothing=savgol)
+    assert smoothed.preprocess == replace(CONFIG, smoothing=savgol)
+    vehicles, frames = np.array([4, 4, 7]), np.array([90, 100, 95])
+    built = build_windows(TrajectoryIndex(table, GEOMETRY, savgol), vehicles, frames,
+                          replace(CONFIG, smoothing=savgol))
+    expected = smoothed.predict_windows(built.features, built.static)
+    got = smoothed.predict_vehicle(smoothed.index(table, GEOMETRY), vehicles, frames)
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9)
+    plain = Predictor.load(models)
+    as_trained = plain.predict_vehicle(plain.index(table, GEOMETRY), vehicles, frames)
+    assert np.abs(got - as_trained).max() > 1e-4  # the smoothing reached the features
+
+    raw = tmp_path / "raw"
+    raw.mkdir()
+    pq.write_table(table, raw / "rec.parquet")
+    GEOMETRY.to_json(raw / "geometry.json")
+    runner = CliRunner()
+    result = runner.invoke(app, ["predict", "--models", str(models), "--trajectories",
+                                 str(raw / "rec.parquet"), "--vehicle", "4", "--frame", "90",
+                                 "--input-smoothing", "savgol", "--smoothing-window", "9"])
+    assert result.exit_code == 0, result.output
+    row = json.loads(result.stdout.splitlines()[-1])
+    assert row["p_LCL"] == pytest.approx(expected[0, 0], abs=1e-9)
+    assert row["p_LCR"] == pytest.approx(expected[0, 2], abs=1e-9)
+    refused = runner.invoke(app, ["predict", "--models", str(models), "--windows",
+                                  str(windows), "--input-smoothing", "savgol"])
+    assert refused.exit_code == 1
+    assert "--input-smoothing applies to --trajectories only" in refused.output
+    unknown = runner.invoke(app, ["predict", "--models", str(models), "--trajectories",
+                                  str(raw / "rec.parquet"), "--vehicle", "4", "--frame", "90",
+                                  "--input-smoothing", "kalman"])
+    assert unknown.exit_code == 1
+    assert "--input-smoothing 'kalman': expected trained, none or savgol" in unknown.output
+    even = runner.invoke(app, ["predict", "--models", str(models), "--trajectories",
+                               str(raw / "rec.parquet"), "--vehicle", "4", "--frame", "90",
+                               "--input-smoothing", "savgol", "--smoothing-window", "10"])
+    assert even.exit_code == 1
+    assert "--smoothing-window 10: must be odd" in even.output
 
 
 def test_repeated_predictions_on_one_index_are_identical(

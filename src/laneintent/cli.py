@@ -44,6 +44,11 @@ def predict(
         None, help="geometry.json of the site (default: beside the trajectory file)."),
     out: Path | None = typer.Option(None, help="Write predictions here (.parquet or .csv)."),
     members: int | None = typer.Option(None, help="Use only the first k ensemble members."),
+    input_smoothing: str = typer.Option(
+        "trained", help="Smoothing of --trajectories: trained (as the model was trained), "
+        "none, or savgol (e.g. raw NGSIM files with a model trained on the simulation)."),
+    smoothing_window: int = typer.Option(11, help="savgol: frames (odd)."),
+    smoothing_order: int = typer.Option(2, help="savgol: polynomial order."),
 ) -> None:
     """Probabilities of LCL, LK and LCR within the horizon.
 
@@ -56,7 +61,9 @@ def predict(
     try:
         if (windows is None) == (trajectories is None):
             raise LaneintentError("give exactly one of --windows or --trajectories")
-        predictor = Predictor.load(models, n_members=members)
+        smoothing = _input_smoothing(input_smoothing, smoothing_window, smoothing_order,
+                                     windows is not None)
+        predictor = Predictor.load(models, n_members=members, input_smoothing=smoothing)
         if windows is not None:
             table = predictor.predict_file(windows)
         else:
@@ -77,6 +84,24 @@ def predict(
         typer.echo(f"{table.num_rows} predictions → {out}", err=True)
     except LaneintentError as exc:
         _fail(exc)
+
+
+def _input_smoothing(method: str, window: int, order: int, window_file: bool):
+    """The ``--input-smoothing`` options as a SmoothingConfig; ``None`` = as trained."""
+    from laneintent.config import SmoothingConfig
+    from laneintent.errors import FieldError
+
+    if method == "trained":
+        return None
+    if method not in ("none", "savgol"):
+        raise LaneintentError(f"--input-smoothing {method!r}: expected trained, none or savgol")
+    if window_file:
+        raise LaneintentError("--input-smoothing applies to --trajectories only (a window "
+                              "file's features are already built)")
+    try:
+        return SmoothingConfig(method=method, window=window, order=order)  # type: ignore[arg-type]
+    except FieldError as exc:
+        raise LaneintentError(f"--smoothing-{exc.name} {exc.value}: {exc.reason}") from None
 
 
 def _predict_vehicles(predictor, trajectories: Path, geometry: Path | None,

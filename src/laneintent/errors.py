@@ -13,6 +13,19 @@ class ConfigError(LaneintentError):
     """A parameter is unknown, of the wrong type or out of range."""
 
 
+class FieldError(ConfigError):
+    """A config dataclass's own check of one of its fields failed.
+
+    The dataclass does not know where in ``params.yaml`` it sits (the same class may be
+    ``preprocess.smoothing`` and ``transfer.input_smoothing``), so it names the field and
+    :func:`~laneintent.config.validation.parse_section` prefixes the section.
+    """
+
+    def __init__(self, name: str, value: object, reason: str) -> None:
+        super().__init__(f"params: {name} = {value!r}: {reason}")
+        self.name, self.value, self.reason = name, value, reason
+
+
 class DataError(LaneintentError):
     """Input data is malformed; the message names the file, row and column.
 

@@ -9,13 +9,20 @@ same code as ``preprocess`` (:func:`laneintent.data.windows.build_windows`).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 
-from laneintent.config import AETrainConfig, MCBEConfig, PreprocessConfig, parse_section
+from laneintent.config import (
+    AETrainConfig,
+    MCBEConfig,
+    PreprocessConfig,
+    SmoothingConfig,
+    parse_section,
+)
 from laneintent.data.labels import CLASS_NAMES
 from laneintent.data.sites import SiteGeometry
 from laneintent.data.windows.features import build_windows
@@ -74,8 +81,15 @@ class Predictor:
         self._members = _member_paths(ensemble, mcbe, n_members)
 
     @classmethod
-    def load(cls, models_dir: str | Path, n_members: int | None = None) -> Predictor:
-        """Load ``<models_dir>/ae`` and ``<models_dir>/mcbe`` (no code is executed on load)."""
+    def load(cls, models_dir: str | Path, n_members: int | None = None,
+             input_smoothing: SmoothingConfig | None = None) -> Predictor:
+        """Load ``<models_dir>/ae`` and ``<models_dir>/mcbe`` (no code is executed on load).
+
+        ``input_smoothing`` replaces the smoothing the model was trained with when windows are
+        built from trajectories (:meth:`index`, :meth:`predict_vehicle`): e.g. Savitzky-Golay
+        for raw NGSIM files scored with a model trained on the smooth simulation
+        (``metrics/transfer.json`` ``noisy_smoothed``).
+        """
         models_dir = Path(models_dir)
         manifest_path = models_dir / "mcbe" / MODEL_MANIFEST
         try:
@@ -88,6 +102,8 @@ class Predictor:
         mcbe = parse_section(MCBEConfig, manifest["mcbe"], "mcbe")
         train_ae = parse_section(AETrainConfig, manifest["train_ae"], "train_ae")
         preprocess = parse_section(PreprocessConfig, manifest["preprocess"], "preprocess")
+        if input_smoothing is not None:
+            preprocess = dataclasses.replace(preprocess, smoothing=input_smoothing)
         encoder = load_shared_encoder(models_dir / "ae", mcbe, train_ae)
         ensemble = load_ensemble(models_dir / "mcbe")
         return cls(ensemble, encoder, mcbe, preprocess, n_members)

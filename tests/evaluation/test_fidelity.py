@@ -140,9 +140,13 @@ def test_noise_shift_measures_each_variant_against_the_simulated() -> None:
     from laneintent.evaluation.fidelity import noise_shift
 
     simulated = np.arange(0.0, 11.0)
-    out = noise_shift(simulated, simulated.copy(), simulated + 2.0)
+    out = noise_shift(simulated, {"real": simulated.copy(), "real_noisy": simulated + 2.0,
+                                  "real_noisy_smoothed": simulated + 1.0})
+    assert list(out) == ["simulated", "real", "real_noisy", "real_noisy_smoothed"]
     assert out["simulated"] == {"p10": 1.0, "p50": 5.0, "p90": 9.0}
     assert "ks_to_simulated" not in out["simulated"]
     assert out["real"]["ks_to_simulated"] == 0.0
     assert out["real_noisy"]["p50"] == 7.0
     assert out["real_noisy"]["ks_to_simulated"] == pytest.approx(2 / 11, abs=1e-4)
+    assert out["real_noisy_smoothed"]["p90"] == 10.0
+    assert out["real_noisy_smoothed"]["ks_to_simulated"] == pytest.approx(1 / 11, abs=1e-4)

@@ -109,7 +109,8 @@ def test_imbalance_transfer_and_fidelity_sections() -> None:
                 "clean": {"balanced": balanced(0.71, 0.87),
                           "n_windows": 300, "events": events(9),
                           "lk_false_alarm_rate": {"value": 0.12}},
-                "noisy": {"balanced": balanced(0.65, 0.8), "n_windows": 300}}
+                "noisy": {"balanced": balanced(0.65, 0.8), "n_windows": 300},
+                "noisy_smoothed": {"balanced": balanced(0.73, 0.86), "n_windows": 290}}
     fidelity = {"measures": {"speed": {"n_simulated": 10, "n_real": 20,
                                        "simulated": {"p50": 14.0, "p90": 20.0},
                                        "real": {"p50": 15.0, "p90": 21.0},
@@ -126,6 +127,11 @@ def test_imbalance_transfer_and_fidelity_sections() -> None:
     assert ("| real sample | 300 | 0.710 | [0.500, 0.600] | 0.870 | [0.700, 0.800] | 0.610 | "
             "0.620 | 0.630 | 0.120 | 0.750 | 2.200 s |") in lines
     assert any(line.startswith("| real + noise | 300 | 0.650 |") for line in lines)
+    assert any(line.startswith("| real + noise, input smoothed | 290 | 0.730 |")
+               for line in lines)
+    without = lines_of(transfer={key: part for key, part in transfer.items()
+                                 if key != "noisy_smoothed"})
+    assert not any("input smoothed |" in line for line in without)
     assert ("Real lane-change events: 9 with windows (8 observed at TTLC ≥ 1s, 7 observed at "
             "TTLC ≥ 2s); the median lead among events observed at TTLC ≥ 1s: 2.400 s, 2s: – s."
             in lines)
@@ -165,7 +171,9 @@ def test_fidelity_section_tables_the_lane_change_profile_and_the_added_noise() -
                     "simulated": {"p10": 0.0, "p50": 0.09, "p90": 0.3},
                     "real": {"p10": 0.0, "p50": 0.094, "p90": 0.42, "ks_to_simulated": 0.07},
                     "real_noisy": {"p10": 0.1, "p50": 0.44, "p90": 1.23,
-                                   "ks_to_simulated": 0.56}}}
+                                   "ks_to_simulated": 0.56},
+                    "real_noisy_smoothed": {"p10": 0.02, "p50": 0.15, "p90": 0.5,
+                                            "ks_to_simulated": 0.21}}}
     lines = lines_of(fidelity=fidelity)
     assert ("| -1.0 | 0.200 | 0.100 [0.050, 0.300] (n=3) | 0.200 | 0.100 [0.050, 0.300] (n=3) "
             "| 0.200 | 0.100 [0.050, 0.300] (n=3) |") in lines
@@ -175,3 +183,5 @@ def test_fidelity_section_tables_the_lane_change_profile_and_the_added_noise() -
             "right: none.") in lines
     noise = next(line for line in lines if line.startswith("Lane keepers' |v_y|"))
     assert "with the added noise of `transfer.added_noise` 0.440 / 1.230 (KS 0.560)" in noise
+    assert noise.endswith("with the input smoothed (`transfer.input_smoothing`) 0.150 / 0.500 "
+                          "(KS 0.210).")

@@ -36,3 +36,18 @@ def test_a_site_without_tables_is_one_line(tmp_path: Path) -> None:
         site_recording_files(tmp_path, "us101")
     assert str(caught.value) == (f"{tmp_path / 'us101'}: no trajectory files (*.parquet) of the "
                                  "site us101 (run the download stage)")
+
+
+def test_run_stage_fixes_torchs_thread_count_before_the_stage_runs(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import torch
+
+    from stages._common import run_stage
+
+    calls: list[int] = []
+    monkeypatch.setattr(torch, "set_num_threads", calls.append)
+    seen_by_the_stage: list[list[int]] = []
+    run_stage(lambda: seen_by_the_stage.append(list(calls)))
+    # Setting the count (even to the current one) is what switches MKL's dynamic threads off.
+    assert seen_by_the_stage == [[torch.get_num_threads()]]

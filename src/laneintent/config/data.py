@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from laneintent.config.validation import limits, performance_limits
-from laneintent.errors import ConfigError
+from laneintent.errors import ConfigError, FieldError
 
 # ---------------------------------------------------------------------------------------------
 # download
@@ -206,14 +206,9 @@ class SmoothingConfig:
 
     def __post_init__(self) -> None:
         if self.window % 2 == 0:
-            raise ConfigError(
-                f"params: preprocess.smoothing.window = {self.window}: must be odd"
-            )
+            raise FieldError("window", self.window, "must be odd")
         if self.order >= self.window:
-            raise ConfigError(
-                f"params: preprocess.smoothing.order = {self.order}: must be < window "
-                f"({self.window})"
-            )
+            raise FieldError("order", self.order, f"must be < window ({self.window})")
 
 
 @dataclass(frozen=True)

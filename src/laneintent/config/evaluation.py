@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from laneintent.config.data import SmoothingConfig
 from laneintent.config.validation import limits, performance_limits
 from laneintent.errors import ConfigError
 
@@ -94,7 +95,12 @@ class TransferConfig:
     ``sample``: an NGSIM text file (plain or ``.gz``) of US-101 rows to score instead of the
     shipped sample (empty = :func:`laneintent.data.reference.reference_sample_path`).
     ``added_noise``: the noise of the robustness check (scored beside the clean sample).
+    ``input_smoothing``: the smoothing of the noisy sample's third scoring (``noisy_smoothed``):
+    the same model, only its real input smoothed, as :class:`~laneintent.predictor.Predictor`
+    does with ``input_smoothing`` for raw NGSIM files.
     """
 
     sample: str = ""
     added_noise: AddedNoiseConfig = field(default_factory=AddedNoiseConfig)
+    input_smoothing: SmoothingConfig = field(
+        default_factory=lambda: SmoothingConfig(method="savgol"))

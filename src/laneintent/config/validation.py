@@ -15,7 +15,7 @@ import types
 import typing
 from typing import Any, Literal, TypeVar, get_args, get_origin, get_type_hints
 
-from laneintent.errors import ConfigError
+from laneintent.errors import ConfigError, FieldError
 
 T = TypeVar("T")
 
@@ -140,4 +140,7 @@ def parse_section(cls: type[T], mapping: typing.Mapping[str, Any] | None, sectio
         value = _convert(mapping[name], hints[name], key)
         _check_range(value, f.metadata, key)
         values[name] = value
-    return cls(**values)
+    try:
+        return cls(**values)
+    except FieldError as exc:
+        raise ConfigError(f"params: {section}.{exc.name} = {exc.value!r}: {exc.reason}") from None

@@ -129,19 +129,20 @@ def compare(simulated: Mapping[str, np.ndarray], real: Mapping[str, np.ndarray]
     return result
 
 
-def noise_shift(simulated: np.ndarray, real: np.ndarray, noisy: np.ndarray
+def noise_shift(simulated: np.ndarray, variants: Mapping[str, np.ndarray]
                 ) -> dict[str, dict[str, float | None]]:
-    """One measure (e.g. lane keepers' |v_y|) of the simulated training data, the real sample
-    as recorded and the sample with added tracking noise: quantiles of each, and each real
-    variant's KS statistic against the simulated data (how far from what the model learnt)."""
-    summary: dict[str, dict[str, float | None]] = {}
-    for name, values in (("simulated", simulated), ("real", real), ("real_noisy", noisy)):
+    """One measure (e.g. lane keepers' |v_y|) of the simulated training data and of named
+    variants of the real sample (as recorded, with added tracking noise, ...): quantiles of
+    each, and each variant's KS statistic against the simulated data (how far from what the
+    model learnt). Keys: ``simulated``, then ``variants``' names in their order."""
+    summary: dict[str, dict[str, float | None]] = {"simulated": dict(_quantiles(
+        np.asarray(simulated, dtype=np.float64)))}
+    for name, values in variants.items():
         values = np.asarray(values, dtype=np.float64)
         entry: dict[str, float | None] = dict(_quantiles(values))
-        if name != "simulated":
-            both = len(values) > 0 and len(simulated) > 0
-            entry["ks_to_simulated"] = (round(float(ks_2samp(values, simulated).statistic), 4)
-                                        if both else None)
+        both = len(values) > 0 and len(simulated) > 0
+        entry["ks_to_simulated"] = (round(float(ks_2samp(values, simulated).statistic), 4)
+                                    if both else None)
         summary[name] = entry
     return summary
 

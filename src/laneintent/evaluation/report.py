@@ -172,7 +172,8 @@ def _transfer(transfer: Mapping[str, Any], evaluate: Mapping[str, Any] | None) -
              f"({sample['rows']} rows, {sample['vehicles']} vehicles of NGSIM "
              f"{sample['site']}; never trained on). Balanced as the test set; 95 % intervals "
              "resample vehicles. *real + noise*: the sample with raw-NGSIM-like tracking noise "
-             "added (`transfer.added_noise`).", "",
+             "added (`transfer.added_noise`); *real + noise, input smoothed*: the same noisy "
+             "windows built with `transfer.input_smoothing`, the model unchanged.", "",
              "| | windows | balanced acc | 95 % | adopted F1 | 95 % | R LCL | R LK | R LCR "
              "| LK false alarms | flagged at TTLC ≥ 1 s | median lead |", "|---" * 12 + "|"]
     rows: list[tuple[str, Mapping[str, Any]]] = []
@@ -180,6 +181,8 @@ def _transfer(transfer: Mapping[str, Any], evaluate: Mapping[str, Any] | None) -
         rows.append(("simulated test set", {"balanced": evaluate, "events": evaluate.get(
             "events"), "n_windows": evaluate["n_windows"]}))
     rows += [("real sample", transfer["clean"]), ("real + noise", transfer["noisy"])]
+    if "noisy_smoothed" in transfer:
+        rows.append(("real + noise, input smoothed", transfer["noisy_smoothed"]))
     for name, part in rows:
         balanced = part["balanced"]
         recall = balanced["multiclass"]["recall"]
@@ -238,8 +241,17 @@ def _fidelity(fidelity: Mapping[str, Any]) -> list[str]:
                   f"(KS {_f(noisy['real']['ks_to_simulated'])}); with the added noise of "
                   f"`transfer.added_noise` {_f(noisy['real_noisy']['p50'])} / "
                   f"{_f(noisy['real_noisy']['p90'])} "
-                  f"(KS {_f(noisy['real_noisy']['ks_to_simulated'])}).", ""]
+                  f"(KS {_f(noisy['real_noisy']['ks_to_simulated'])})"
+                  + _smoothed_noise(noisy.get("real_noisy_smoothed")) + ".", ""]
     return lines
+
+
+def _smoothed_noise(entry: Mapping[str, Any] | None) -> str:
+    """The noisy lane keepers' |v_y| after `transfer.input_smoothing`, when reported."""
+    if not entry:
+        return ""
+    return (f"; the same with the input smoothed (`transfer.input_smoothing`) "
+            f"{_f(entry['p50'])} / {_f(entry['p90'])} (KS {_f(entry['ks_to_simulated'])})")
 
 
 def _profile(profile: Mapping[str, Any]) -> list[str]:

@@ -50,6 +50,20 @@ def limit_threads(threads: int) -> None:
     threadpool_limits(threads)
 
 
+def pin_torch_threads() -> None:
+    """Fix torch's thread count at its current value for the rest of the process.
+
+    ``torch.set_num_threads`` also switches MKL's dynamic threading off. Left on (MKL's
+    default, and torch's until a count is set), MKL may run a matrix product on fewer threads
+    while the machine is busy, which sums it in another order: ``train_ae`` on a loaded
+    machine gave other weights from the same windows and seed (final loss 0.053867 against
+    0.053794, 2026-12-16), and every stage after it other metrics.
+    """
+    import torch
+
+    torch.set_num_threads(torch.get_num_threads())
+
+
 @contextmanager
 def limited_threads(threads: int) -> Iterator[None]:
     """:func:`limit_threads` for the block only (the calling process gets its counts back)."""
