@@ -99,3 +99,21 @@ def test_a_float_in_exponent_notation_is_accepted(text: str) -> None:
     assert parsed.learning_rate == float(text)
     with pytest.raises(ConfigError, match="expected float"):
         parse_section(TrainingConfig, {"learning_rate": "fast"}, "train_ae.training")
+
+
+@pytest.mark.parametrize(("section", "cls_name", "mapping", "message"), [
+    ("preprocess", "PreprocessConfig", {"smoothing": {"method": "savgol", "window": 10}},
+     "params: preprocess.smoothing.window = 10: must be odd"),
+    ("transfer", "TransferConfig", {"input_smoothing": {"method": "savgol", "window": 10}},
+     "params: transfer.input_smoothing.window = 10: must be odd"),
+    ("transfer", "TransferConfig", {"input_smoothing": {"window": 5, "order": 5}},
+     "params: transfer.input_smoothing.order = 5: must be < window (5)"),
+])
+def test_a_nested_configs_own_check_names_the_key_where_it_sits(
+    section: str, cls_name: str, mapping: dict, message: str,
+) -> None:
+    import laneintent.config as config
+
+    with pytest.raises(ConfigError) as caught:
+        parse_section(getattr(config, cls_name), mapping, section)
+    assert str(caught.value) == message
