@@ -14,6 +14,7 @@ from laneintent import __version__
 from laneintent.errors import LaneintentError
 
 if TYPE_CHECKING:
+    from laneintent.config import SmoothingConfig
     from laneintent.experiments.claims import Run
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
@@ -86,7 +87,8 @@ def predict(
         _fail(exc)
 
 
-def _input_smoothing(method: str, window: int, order: int, window_file: bool):
+def _input_smoothing(method: str, window: int, order: int,
+                     window_file: bool) -> SmoothingConfig | None:
     """The ``--input-smoothing`` options as a SmoothingConfig; ``None`` = as trained."""
     from laneintent.config import SmoothingConfig
     from laneintent.errors import FieldError
