@@ -32,7 +32,12 @@ from laneintent.data.reference import load_reference_sample, reference_geometry
 from laneintent.data.windows.io import WindowSet
 from laneintent.evaluation.fidelity import window_measures
 from laneintent.experiments.ae_svm import load_shared_encoder, member_probabilities
-from laneintent.experiments.transfer import reference_windows, score_windows, with_added_noise
+from laneintent.experiments.transfer import (
+    headline,
+    reference_windows,
+    score_windows,
+    with_added_noise,
+)
 from laneintent.models.archive import load_ensemble
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -52,16 +57,6 @@ def parse_filter(text: str) -> SmoothingConfig:
 def lane_keeper_speeds(windows: WindowSet, preprocess: PreprocessConfig) -> np.ndarray:
     """The lane keepers' |v_y| at the last history step (what ``fidelity.json`` compares)."""
     return np.asarray(window_measures(windows, preprocess.synthetic_ahead_m)["lk_abs_v_y"])
-
-
-def headline(scored: dict) -> dict[str, float]:
-    """The figures ``transfer.json``'s summary reports, from :func:`score_windows`."""
-    balanced = scored["balanced"]
-    recall = balanced["multiclass"]["recall"]
-    return {"balanced_accuracy": round(balanced["multiclass"]["accuracy"], 4),
-            "adopted_f1": round(balanced["adopted"]["f1"], 4),
-            "lcl_recall": round(recall["LCL"], 4), "lcr_recall": round(recall["LCR"], 4),
-            "lk_false_alarm_rate": round(scored["lk_false_alarm_rate"]["value"], 4)}
 
 
 @app.command()
@@ -104,7 +99,8 @@ def main(
                                "p90": round(float(np.quantile(speeds, 0.9)), 4),
                                "ks_to_recorded": round(float(ks_2samp(speeds,
                                                                       recorded).statistic), 4)},
-                **headline(scored)}
+                **{key: round(value, 4) if isinstance(value, float) else value
+                   for key, value in headline(scored).items()}}
         rows.append(row)
         noisy = row["noisy"]
         typer.echo(f"{row.get('order', '-')}:{row.get('window', '-')} noisy: balanced "

@@ -59,7 +59,12 @@ from laneintent.evaluation.plots import (
     write_transfer_figure,
 )
 from laneintent.experiments.ae_svm import load_shared_encoder, member_probabilities
-from laneintent.experiments.transfer import reference_windows, score_windows, with_added_noise
+from laneintent.experiments.transfer import (
+    headline,
+    reference_windows,
+    score_windows,
+    with_added_noise,
+)
 from laneintent.models.archive import load_ensemble
 from stages._common import PARAMS_OPTION_HELP, run_stage, site_recording_files, stage_configs
 
@@ -80,21 +85,6 @@ def compared_site(sites: tuple[str, ...]) -> str:
     """The site whose training data is compared with the real sample: US-101 when trained on
     it (the sample's site), else the first of ``base.sites`` (e.g. highD: the dataset shift)."""
     return REFERENCE_SITE if REFERENCE_SITE in sites else sites[0]
-
-
-def headline(result: dict) -> dict[str, object]:
-    """The figures the issue's targets name, one level deep for ``dvc metrics show``."""
-    balanced = result["balanced"]
-    events = result["events"]
-    return {
-        "balanced_accuracy": balanced["multiclass"]["accuracy"],
-        "adopted_f1": balanced["adopted"]["f1"],
-        "lcr_recall": balanced["multiclass"]["recall"]["LCR"],
-        "lcl_recall": balanced["multiclass"]["recall"]["LCL"],
-        "lk_false_alarm_rate": result["lk_false_alarm_rate"]["value"],
-        "flagged_ttlc_ge_1s": events["flagged"]["ttlc_ge_1s"],
-        "median_lead_s": events["median_lead_s"],
-    }
 
 
 @dataclass(frozen=True)

@@ -123,3 +123,18 @@ def score_windows(windows: WindowSet, member_proba: np.ndarray, settings: Evalua
         "lk_false_alarm_rate": {"value": false_alarm, **alarm_interval},
         "events": lane_change_event_measures(windows, y_pred, settings, thresholds_s, seed),
     }
+
+
+def headline(result: dict) -> dict[str, object]:
+    """The figures the issue's targets name, one level deep for ``dvc metrics show``."""
+    balanced = result["balanced"]
+    events = result["events"]
+    return {
+        "balanced_accuracy": balanced["multiclass"]["accuracy"],
+        "adopted_f1": balanced["adopted"]["f1"],
+        "lcr_recall": balanced["multiclass"]["recall"]["LCR"],
+        "lcl_recall": balanced["multiclass"]["recall"]["LCL"],
+        "lk_false_alarm_rate": result["lk_false_alarm_rate"]["value"],
+        "flagged_ttlc_ge_1s": events["flagged"]["ttlc_ge_1s"],
+        "median_lead_s": events["median_lead_s"],
+    }
