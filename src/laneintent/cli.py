@@ -325,6 +325,12 @@ def live(
     animate_start: float = typer.Option(0.0, help="Animation start (s after the warm-up)."),
     animate_seconds: float = typer.Option(20.0, help="Animation length (s)."),
     bootstrap: int = typer.Option(1000, help="Bootstrap resamples of the intervals."),
+    input_smoothing: str = typer.Option(
+        "trained", help="Smoothing of the scored trajectories: trained (as the model was "
+        "trained), none, or savgol (e.g. replaying raw NGSIM with a model trained on the "
+        "simulation)."),
+    smoothing_window: int = typer.Option(11, help="savgol: frames (odd)."),
+    smoothing_order: int = typer.Option(2, help="savgol: polynomial order."),
 ) -> None:
     """Run the predictor inside a SUMO scene of the simulated default, step by step.
 
@@ -336,8 +342,10 @@ def live(
     prediction), and with --animate live.gif and frame.png.
     """
     try:
+        smoothing = _input_smoothing(input_smoothing, smoothing_window, smoothing_order,
+                                     window_file=False)
         _live(models, site, recording, duration, seed, out, threshold, steps, threads, replay,
-              geometry, animate, animate_start, animate_seconds, bootstrap)
+              geometry, animate, animate_start, animate_seconds, bootstrap, smoothing)
     except LaneintentError as exc:
         _fail(exc)
 
@@ -345,7 +353,7 @@ def live(
 def _live(models: Path, site: str, recording: str, duration: float, seed: int, out: Path,
           threshold: float, steps: int, threads: int, replay: Path | None,
           geometry: Path | None, animate: bool, animate_start: float, animate_seconds: float,
-          bootstrap: int) -> None:
+          bootstrap: int, input_smoothing: SmoothingConfig | None) -> None:
     import tempfile
 
     import pyarrow as pa
@@ -362,7 +370,7 @@ def _live(models: Path, site: str, recording: str, duration: float, seed: int, o
         "site": site, "recording": recording, "duration_s": duration, "threshold": threshold,
         "consecutive_steps": steps, "threads": threads, "bootstrap_resamples": bootstrap},
         "live")
-    predictor = Predictor.load(models)
+    predictor = Predictor.load(models, input_smoothing=input_smoothing)
     if replay is not None:
         from laneintent.data.windows.io import read_trajectories
 
