@@ -1,0 +1,205 @@
+"""Where the real-road figures' spread across seeds comes from -> metrics/seed_spread.json.
+
+A study run by hand, not a speed target. ``base.seed`` drives two kinds of chance: the
+simulated recordings (``download``: demand, departures, driver parameters, tracking noise) and
+everything learnt from them (``preprocess``'s vehicle split and LK subsample, the autoencoder's
+initialisation and batches, the MCBE's bags, the balanced test subsets). ``dvc exp run -S
+base.seed=N`` changes both at once. This study separates them: the recordings of each *data
+seed* are simulated once (``download`` with ``base.seed`` = d), and ``preprocess`` ->
+``train_ae`` -> ``train_mcbe`` -> ``evaluate`` -> ``transfer`` run on them with ``base.seed`` =
+m for each *model seed*. Every stage is the pipeline's own command (``python -m stages.<name>``)
+with a copy of ``params.yaml`` that differs only in ``base.seed`` and the ``--set`` overrides.
+
+Per cell: the ``transfer`` headline figures on the real US-101 sample and the simulated test
+accuracy; per data seed: the simulated lane changes per site and side. The summary gives, per
+figure, the mean over data seeds of the model-seed means and the range of each (how far apart
+the data seeds' means lie, and the model seeds' means).
+
+About 4 min per data seed and 3 min per cell on 2 cores (3 x 3: ~40 min)::
+
+    python benchmarks/seed_spread.py
+    python benchmarks/seed_spread.py --paired --set download.sim.duration_s=900 \\
+        --out metrics/seed_spread_900s.json
+    python benchmarks/seed_spread.py --workdir /tmp/spread   # keep (and reuse) the recordings
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import typer
+import yaml
+
+from laneintent.artifacts import write_json
+
+ROOT = Path(__file__).resolve().parents[1]
+FIGURES = ("balanced_accuracy", "adopted_f1", "lcl_recall", "lcr_recall",
+           "lk_false_alarm_rate", "flagged_ttlc_ge_1s", "median_lead_s")
+app = typer.Typer(add_completion=False, help=__doc__)
+
+
+def with_overrides(params: dict, seed: int, overrides: list[str]) -> dict:
+    """``params`` with ``base.seed = seed`` and each ``KEY=VALUE`` (dotted key, YAML value)."""
+    result = copy.deepcopy(params)
+    result["base"]["seed"] = seed
+    for text in overrides:
+        key, sep, value = text.partition("=")
+        if not sep:
+            raise typer.BadParameter(f"--set {text!r}: expected KEY=VALUE")
+        *path, leaf = key.split(".")
+        section = result
+        for part in path:
+            if not isinstance(section.get(part), dict):
+                raise typer.BadParameter(f"--set {text!r}: params.yaml has no section {part!r}")
+            section = section[part]
+        if leaf not in section:
+            raise typer.BadParameter(f"--set {text!r}: params.yaml has no key {key!r}")
+        section[leaf] = yaml.safe_load(value)
+    return result
+
+
+def run_stage(name: str, options: dict[str, Path], params: Path, log: Path) -> None:
+    """``python -m stages.<name>`` from the project root, its output appended to ``log``."""
+    command = [sys.executable, "-m", f"stages.{name}"]
+    for option, value in options.items():
+        command += [f"--{option}", str(value)]
+    command += ["--params", str(params)]
+    with log.open("a") as stream:
+        done = subprocess.run(command, cwd=ROOT, stdout=stream, stderr=subprocess.STDOUT)
+    if done.returncode != 0:
+        tail = log.read_text().strip().splitlines()[-1:]
+        raise SystemExit(f"stages.{name} failed (exit {done.returncode}, log {log}): "
+                         f"{tail[0] if tail else ''}")
+
+
+def simulate(workdir: Path, params: dict, seed: int) -> Path:
+    """The recordings of data seed ``seed``: ``<dir>/raw`` and ``<dir>/download.json``, reused
+    when the same download params were simulated before in ``workdir``."""
+    section = json.dumps({"seed": seed, "sites": params["base"]["sites"],
+                          "download": params["download"]}, sort_keys=True)
+    directory = workdir / f"data-{seed}-{hashlib.sha256(section.encode()).hexdigest()[:10]}"
+    if (directory / "download.json").is_file():
+        return directory
+    directory.mkdir(parents=True, exist_ok=True)
+    params_file = directory / "params.yaml"
+    params_file.write_text(yaml.safe_dump(params, sort_keys=False))
+    run_stage("download", {"out": directory / "raw", "metrics": directory / "download.json"},
+              params_file, directory / "log.txt")
+    return directory
+
+
+def train_and_transfer(data: Path, cell: Path, params: dict) -> dict:
+    """preprocess -> train_ae -> train_mcbe -> evaluate -> transfer on ``data``'s recordings;
+    the transfer summary."""
+    cell.mkdir(parents=True, exist_ok=True)
+    params_file, log = cell / "params.yaml", cell / "log.txt"
+    params_file.write_text(yaml.safe_dump(params, sort_keys=False))
+    windows, models, metrics = cell / "windows", cell / "models", cell / "metrics"
+    metrics.mkdir(exist_ok=True)
+    run_stage("preprocess", {"raw": data / "raw", "out": windows,
+                             "metrics": metrics / "preprocess.json"}, params_file, log)
+    run_stage("train_ae", {"windows": windows, "out": models / "ae",
+                           "live": metrics / "train_ae"}, params_file, log)
+    run_stage("train_mcbe", {"windows": windows, "ae": models / "ae", "out": models / "mcbe",
+                             "metrics": metrics / "train_mcbe.json"}, params_file, log)
+    run_stage("evaluate", {"windows": windows, "ae": models / "ae", "mcbe": models / "mcbe",
+                           "metrics": metrics / "evaluate.json", "plots": metrics / "plots"},
+              params_file, log)
+    run_stage("transfer", {"windows": windows, "raw": data / "raw",
+                           "download": data / "download.json", "ae": models / "ae",
+                           "mcbe": models / "mcbe", "evaluate": metrics / "evaluate.json",
+                           "metrics": metrics / "transfer.json",
+                           "fidelity": metrics / "fidelity.json", "plots": metrics / "plots"},
+              params_file, log)
+    return json.loads((metrics / "transfer.json").read_text())["summary"]
+
+
+def lane_changes(download: Path) -> dict[str, dict[str, int]]:
+    """Simulated lane changes per site and side (``download.json``)."""
+    sites = json.loads(download.read_text())["sites"]
+    return {site: {side: sum(recording[f"lane_changes_{side}"]
+                             for recording in values["recordings"].values())
+                   for side in ("left", "right")}
+            for site, values in sites.items()}
+
+
+def spread(cells: list[dict], data_seeds: list[int], model_seeds: list[int]) -> dict:
+    """Per figure: the grand mean, the data seeds' means (over model seeds) and the model
+    seeds' means (over data seeds), with the range of each."""
+    summary: dict[str, dict] = {}
+    for figure in ("simulated_accuracy", "accuracy_gap", *FIGURES):
+        value = {(c["data_seed"], c["model_seed"]): c[figure] for c in cells
+                 if c[figure] is not None}
+        by_data = {d: float(np.mean([v for (dd, _), v in value.items() if dd == d]))
+                   for d in data_seeds}
+        by_model = {m: float(np.mean([v for (_, mm), v in value.items() if mm == m]))
+                    for m in model_seeds}
+        summary[figure] = {
+            "mean": round(float(np.mean(list(value.values()))), 4),
+            "by_data_seed": {str(d): round(v, 4) for d, v in by_data.items()},
+            "by_model_seed": {str(m): round(v, 4) for m, v in by_model.items()},
+            "data_seed_range": round(max(by_data.values()) - min(by_data.values()), 4),
+            "model_seed_range": round(max(by_model.values()) - min(by_model.values()), 4),
+        }
+    return summary
+
+
+@app.command()
+def main(
+    params: Path = typer.Option(ROOT / "params.yaml", help="params.yaml to start from."),
+    data_seeds: list[int] = typer.Option([0, 1, 2], help="base.seed of the simulation."),
+    model_seeds: list[int] = typer.Option([0, 1, 2], help="base.seed of everything after it."),
+    paired: bool = typer.Option(False, help="Only model seed = data seed (what `dvc exp run "
+                                "-S base.seed=N` gives), not the whole grid."),
+    set_: list[str] = typer.Option([], "--set", help="KEY=VALUE override, e.g. "
+                                   "download.sim.duration_s=900."),
+    workdir: Path | None = typer.Option(None, help="Keep recordings and models here (reused "
+                                        "by a later run); default: a temporary directory."),
+    out: Path = typer.Option(ROOT / "metrics" / "seed_spread.json"),
+) -> None:
+    """Simulate each data seed, train and transfer with each model seed, and compare."""
+    base = yaml.safe_load(params.read_text())
+    started = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="laneintent-spread-") as scratch:
+        root = workdir or Path(scratch)
+        root.mkdir(parents=True, exist_ok=True)
+        cells, recordings = [], {}
+        for data_seed in data_seeds:
+            data = simulate(root, with_overrides(base, data_seed, set_), data_seed)
+            recordings[str(data_seed)] = lane_changes(data / "download.json")
+            for model_seed in [data_seed] if paired else model_seeds:
+                cell = data / f"model-{model_seed}"
+                summary = train_and_transfer(data, cell, with_overrides(base, model_seed, set_))
+                real = summary["real"]
+                cells.append({"data_seed": data_seed, "model_seed": model_seed,
+                              "simulated_accuracy": round(summary["simulated_accuracy"], 4),
+                              "accuracy_gap": round(summary["accuracy_gap"], 4),
+                              **{figure: None if real[figure] is None
+                                 else round(real[figure], 4) for figure in FIGURES}})
+                typer.echo(f"data seed {data_seed}, model seed {model_seed}: real balanced "
+                           f"accuracy {real['balanced_accuracy']:.3f}, LCR recall "
+                           f"{real['lcr_recall']:.3f}", err=True)
+    write_json({
+        "study": "real-sample figures: simulation seed (data) x learning seed (model)",
+        "params": str(params.name), "overrides": set_,
+        "data_seeds": data_seeds, "model_seeds": data_seeds if paired else model_seeds,
+        "paired": paired,
+        "lane_changes": recordings, "cells": cells,
+        "summary": spread(cells, data_seeds, data_seeds if paired else model_seeds),
+        "machine": {"platform": platform.platform(), "python": platform.python_version()},
+        "wall_s": round(time.perf_counter() - started, 1),
+    }, out)
+    typer.echo(f"{len(cells)} cells → {out}", err=True)
+
+
+if __name__ == "__main__":
+    app()
