@@ -40,6 +40,7 @@ import typer
 import yaml
 
 from laneintent.artifacts import write_json
+from laneintent.experiments.claims.runs import ClaimInputError, parse_where
 
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = ("balanced_accuracy", "adopted_f1", "lcl_recall", "lcr_recall",
@@ -49,21 +50,22 @@ app = typer.Typer(add_completion=False, help=__doc__)
 
 def with_overrides(params: dict, seed: int, overrides: list[str]) -> dict:
     """``params`` with ``base.seed = seed`` and each ``KEY=VALUE`` (dotted key, YAML value)."""
+    try:
+        values = parse_where(overrides, option="--set")
+    except ClaimInputError as exc:
+        raise typer.BadParameter(str(exc)) from None
     result = copy.deepcopy(params)
     result["base"]["seed"] = seed
-    for text in overrides:
-        key, sep, value = text.partition("=")
-        if not sep:
-            raise typer.BadParameter(f"--set {text!r}: expected KEY=VALUE")
+    for key, value in values.items():
         *path, leaf = key.split(".")
         section = result
         for part in path:
             if not isinstance(section.get(part), dict):
-                raise typer.BadParameter(f"--set {text!r}: params.yaml has no section {part!r}")
+                raise typer.BadParameter(f"--set {key}: params.yaml has no section {part!r}")
             section = section[part]
         if leaf not in section:
-            raise typer.BadParameter(f"--set {text!r}: params.yaml has no key {key!r}")
-        section[leaf] = yaml.safe_load(value)
+            raise typer.BadParameter(f"--set {key}: params.yaml has no key {key!r}")
+        section[leaf] = value
     return result
 
 

@@ -12,6 +12,7 @@ from typer.testing import CliRunner
 
 from laneintent.cli import app
 from laneintent.config import LiveConfig, SmoothingConfig
+from laneintent.data.labels import CLASS_NAMES
 from laneintent.data.sites import sim_geometry
 from laneintent.live.loop import run_replay
 from laneintent.predictor import Predictor
@@ -71,7 +72,8 @@ def test_live_command_runs_animates_and_replays(tmp_path: Path) -> None:
     assert smoothed.column("vehicle_id").to_pylist() == expected["vehicle"].tolist()
     assert smoothed.column("frame").to_pylist() == expected["frame"].tolist()
     p_lk = np.asarray(smoothed.column("p_LK"))
-    np.testing.assert_allclose(p_lk, expected["proba"][:, 1], rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(p_lk, expected["proba"][:, CLASS_NAMES.index("LK")],
+                               rtol=1e-5, atol=1e-6)
     assert np.abs(p_lk - np.asarray(unsmoothed.column("p_LK"))).max() > 1e-3
 
 

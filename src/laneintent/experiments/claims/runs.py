@@ -298,11 +298,12 @@ def run_from_files(label: str, params: Any, metrics: Mapping[str, Any],
                paths=dict(paths), rev=None, timestamp=timestamp, params=params)
 
 
-def parse_where(conditions: Sequence[str]) -> dict[str, Any]:
+def parse_where(conditions: Sequence[str], option: str = "--where") -> dict[str, Any]:
     """``KEY=VALUE`` conditions → ``{dotted params.yaml key: value}``.
 
     The value is read as YAML (``5`` an int, ``true`` a bool, ``per_learner`` a string), so it
-    compares with the parsed ``params.yaml`` as written there.
+    compares with the parsed ``params.yaml`` as written there. ``option`` names the command-line
+    option in the error messages.
 
     Raises
     ------
@@ -316,14 +317,14 @@ def parse_where(conditions: Sequence[str]) -> dict[str, Any]:
         key, sep, text = condition.partition("=")
         key = key.strip()
         if not sep or not key or any(not part for part in key.split(".")):
-            raise ClaimInputError(f"--where {condition!r}: expected KEY=VALUE with a dotted "
+            raise ClaimInputError(f"{option} {condition!r}: expected KEY=VALUE with a dotted "
                                   "params.yaml key, e.g. mcbe.encoder_placement=per_learner")
         if key in where:
-            raise ClaimInputError(f"--where: key {key!r} given twice")
+            raise ClaimInputError(f"{option}: key {key!r} given twice")
         try:
             where[key] = yaml.safe_load(text)
         except yaml.YAMLError:
-            raise ClaimInputError(f"--where {condition!r}: the value is not valid YAML") from None
+            raise ClaimInputError(f"{option} {condition!r}: the value is not valid YAML") from None
     return where
 
 
