@@ -138,6 +138,7 @@ stages:
       - base.seed
       - base.sites
       - baselines.lc_stride_frames
+      - baselines.train_vehicle_share
       - baselines.vcnn
       - baselines.sp_lstm
       - baselines.sp_cnn

@@ -7,7 +7,9 @@ download:
   source: sim             # sim (SUMO, offline) | ngsim (US DOT portal) | local (files you have) | highd (highD files at download.path, base.sites: [highd])
   path: ""                # local: directory/file with trajectories-*.txt, portal CSV or site zips
   sim:                    # SUMO sublane model; defaults calibrated to NGSIM (REFERENCE.md)
-    duration_s: 600.0     # recorded seconds per recording (NGSIM: 900); 600 gives ~350 test lane-change events
+    # Recorded seconds per recording: NGSIM's 15 minutes. 900 against 600 s, seeds 0-2 (README,
+    # metrics/seed_spread_900s.json): real balanced accuracy 0.771 -> 0.801, sim - real gap 0.051 -> 0.028.
+    duration_s: 900.0
     warmup_s: 60.0        # simulated before recording starts, so the road is filled
     # Congestion fitted to the real US-101 sample (metrics/fidelity.json speed: mean 14.7 m/s, 10-90 %
     # 12-20 m/s): every recording queues behind the bottleneck, the heavy one below the real mean
@@ -144,8 +146,12 @@ evaluate:
 baselines:
   # The paper's undersampling protocol (§IV-A, Table "Baseline performance") and the imbalance
   # comparators. Small by default (about 2 min on 2 cores); the paper: encoder.embedding 512,
-  # epochs 100 with patience 25, encoder lr 1e-4, svm.kind svc_linear, encoder_windows 0 (all).
+  # epochs 100 with patience 25, encoder lr 1e-4, svm.kind svc_linear, encoder_windows 0 (all),
+  # train_vehicle_share 1.
   lc_stride_frames: 5         # "sparse" LCs: keep LC windows at TTLC 0.1, 0.6, 1.1, ... s
+  # Share of the training vehicles both parts learn from (test: every vehicle). 0.67 = 600 of the
+  # 900 s recorded per recording: the stage costs what it did with 600 s recordings; paper: 1.
+  train_vehicle_share: 0.67
   vcnn:                       # V-CNN: one Conv1d over the TV's 4 features (the authors' sizes)
     seq_len: 20
     channels: 4

@@ -16,6 +16,9 @@ writes two metrics files:
     EasyEnsemble and BalancedBagging, and MCBE — per-class recall, accuracy, adopted F1 with
     95 % bootstrap intervals over test vehicles, and how many LK windows each one used.
 
+Both parts learn from the training windows of a random ``baselines.train_vehicle_share`` of the
+training vehicles (one draw, the same in both) and are scored on every test window.
+
 The two parts share only their input and run side by side in two worker processes
 (``baselines.workers``, :mod:`laneintent.experiments.parallel`), each reading the windows
 itself; both files are computed before either is written, each written atomically.
@@ -32,6 +35,7 @@ import typer
 
 from laneintent.artifacts import split_timings, write_json
 from laneintent.config import BaseConfig, BaselinesConfig, EvaluateConfig
+from laneintent.data.split import rng_for, vehicle_subset
 from laneintent.data.windows.io import WindowSet, load_window_set
 from laneintent.experiments.imbalance import run_imbalance
 from laneintent.experiments.parallel import run_parts
@@ -46,8 +50,15 @@ def _echo(message: str) -> None:
     typer.echo(message, err=True)
 
 
-def _load(files: list[Path]) -> tuple[WindowSet, WindowSet]:
+def _load(files: list[Path], base: BaseConfig,
+          config: BaselinesConfig) -> tuple[WindowSet, WindowSet]:
     train, test = load_window_set(files, "train"), load_window_set(files, "test")
+    kept = vehicle_subset(train.vehicles, config.train_vehicle_share,
+                          rng_for(base.seed, "baselines", "train-vehicles"))
+    if len(kept) < len(train):
+        _echo(f"baselines: training vehicles kept: {config.train_vehicle_share:g} "
+              f"({len(kept)} of {len(train)} windows)")
+        train = train.take(kept)
     _echo(f"baselines: {len(train)} training windows {train.class_counts()}, "
           f"{len(test)} test windows {test.class_counts()}")
     return train, test
@@ -59,7 +70,7 @@ def timed_part(experiment: Callable[..., dict[str, object]], files: list[Path],
     """One part of :func:`run_parts`: ``experiment`` (:func:`run_protocol` → the content of
     ``metrics/baselines.json``, :func:`run_imbalance` → ``metrics/imbalance.json``) on the
     windows of ``files``, with the sites and its wall time."""
-    train, test = _load(files)
+    train, test = _load(files, base, config)
     started = time.perf_counter()
     report = experiment(train, test, config, measures, base.seed, log=_echo)
     return {"sites": list(base.sites), **report,

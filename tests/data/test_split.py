@@ -18,6 +18,7 @@ from laneintent.data.split import (
     rng_for,
     seeded_balance,
     split_vehicles,
+    vehicle_subset,
 )
 
 
@@ -204,3 +205,37 @@ def test_balanced_lk_count_takes_float_label_codes() -> None:
 
     # Label codes read from a float column (e.g. pandas after a join) count as integers.
     assert balanced_lk_count(np.array([0.0, 0.0, 2.0, 1.0, 1.0, 1.0])) == 2
+
+
+def test_vehicle_subset_keeps_whole_vehicles_in_the_rounded_share() -> None:
+    vehicles = np.array(["s/r/3", "s/r/1", "s/r/3", "s/r/2", "s/r/1", "s/r/4", "s/r/3"])
+    kept = vehicle_subset(vehicles, 0.5, rng_for(7, "baselines", "train-vehicles"))
+    assert np.all(np.diff(kept) > 0)
+    chosen = set(vehicles[kept])
+    assert len(chosen) == 2  # round(0.5 * 4)
+    # every window of a chosen vehicle, none of the others
+    assert set(kept) == {i for i, v in enumerate(vehicles) if v in chosen}
+
+
+def test_vehicle_subset_depends_on_the_vehicles_not_the_window_order() -> None:
+    vehicles = np.array([f"s/r/{i % 9}" for i in range(40)])
+    order = np.random.default_rng(1).permutation(40)
+    a = set(vehicles[vehicle_subset(vehicles, 0.4, rng_for(0, "x"))])
+    b = set(vehicles[order][vehicle_subset(vehicles[order], 0.4, rng_for(0, "x"))])
+    assert a == b and len(a) == 4  # round(0.4 * 9)
+
+
+def test_vehicle_subset_of_share_one_is_everything_and_draws_nothing() -> None:
+    rng = rng_for(0, "x")
+    state = rng.bit_generator.state
+    np.testing.assert_array_equal(vehicle_subset(np.array(["a", "b", "a"]), 1.0, rng), [0, 1, 2])
+    assert rng.bit_generator.state == state
+    # a tiny share still keeps one vehicle
+    assert len(set(np.array(["a", "b", "c"])[vehicle_subset(np.array(["a", "b", "c"]), 0.01,
+                                                            rng)])) == 1
+
+
+@pytest.mark.parametrize("share", [0.0, -0.5, 1.5])
+def test_vehicle_subset_rejects_a_share_outside_zero_one(share: float) -> None:
+    with pytest.raises(ValueError, match=r"share must be in \(0, 1\]"):
+        vehicle_subset(np.array(["a"]), share, rng_for(0, "x"))

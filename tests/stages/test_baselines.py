@@ -6,14 +6,17 @@ import dataclasses
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 import yaml
 from typer.testing import CliRunner
 
-from laneintent.data.windows.io import WindowWriter
+from laneintent.data.split import rng_for, vehicle_subset
+from laneintent.data.windows.io import WindowWriter, load_window_set
 from laneintent.evaluation.paper import BASELINES
 from laneintent.evaluation.report import build_report
+from stages._models import window_files
 from stages.baselines import app
 from tests.experiments.test_protocol import synthetic_windows, tiny_config
 from tests.stages.tiny import window_table
@@ -40,8 +43,8 @@ def write_windows(directory: Path) -> Path:
     return directory
 
 
-def write_params(tmp_path: Path) -> Path:
-    config = dataclasses.asdict(tiny_config())
+def write_params(tmp_path: Path, train_vehicle_share: float = 1.0) -> Path:
+    config = dataclasses.asdict(tiny_config(train_vehicle_share=train_vehicle_share))
     params = tmp_path / "params.yaml"
     params.write_text(yaml.safe_dump({
         "base": {"seed": 0, "sites": list(SITES)},
@@ -96,6 +99,32 @@ def test_writes_both_metrics_files_deterministically(tmp_path: Path) -> None:
     timings = json.loads((tmp_path / "metrics" / "baselines_timings.json").read_text())
     assert timings["baselines"]["wall_s"] > 0
     assert set(timings["baselines"]["models"]) == set(BASELINES)
+
+
+def test_a_vehicle_share_thins_the_training_vehicles_of_both_parts_and_keeps_every_test_window(
+        tmp_path: Path) -> None:
+    windows = write_windows(tmp_path / "windows")
+    full_dir, half_dir = tmp_path / "full", tmp_path / "half"
+    full_dir.mkdir()
+    half_dir.mkdir()
+    _, full_baselines, full_imbalance = invoke(full_dir, windows, write_params(full_dir))
+    result, half_baselines, half_imbalance = invoke(half_dir, windows,
+                                                    write_params(half_dir, 0.5))
+    assert result.exit_code == 0, result.output
+    full, half = json.loads(full_baselines.read_text()), json.loads(half_baselines.read_text())
+    full_imb, half_imb = json.loads(full_imbalance.read_text()), json.loads(
+        half_imbalance.read_text())
+    train = load_window_set(window_files(windows, SITES), "train")
+    kept = vehicle_subset(train.vehicles, 0.5, rng_for(0, "baselines", "train-vehicles"))
+    assert len(np.unique(train.vehicles[kept])) == round(0.5 * len(np.unique(train.vehicles)))
+    # The comparators see exactly the kept vehicles' windows (imbalanced, as preprocess wrote).
+    assert half_imb["train"] == train.take(kept).class_counts()
+    assert sum(half_imb["train"].values()) < sum(full_imb["train"].values())
+    # The protocol balances what is left: fewer training windows, the same test set.
+    assert sum(half["protocol"]["train"].values()) < sum(full["protocol"]["train"].values())
+    assert half["protocol"]["test"] == full["protocol"]["test"]
+    assert half["protocol"]["removed_lk"]["test"] == full["protocol"]["removed_lk"]["test"]
+    assert half_imb["test"] == full_imb["test"]
 
 
 def test_missing_windows_fail_with_one_line_and_no_output(tmp_path: Path) -> None:

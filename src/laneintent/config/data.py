@@ -58,7 +58,7 @@ class SimConfig:
     of the true one.
     """
 
-    duration_s: float = field(default=600.0, metadata=limits(gt=0, max=3600))
+    duration_s: float = field(default=900.0, metadata=limits(gt=0, max=3600))
     warmup_s: float = field(default=60.0, metadata=limits(min=0, max=3600))
     demand_veh_per_h: tuple[float, ...] = field(
         default=(6000.0, 7000.0, 8000.0), metadata=limits(gt=0, max=20000)

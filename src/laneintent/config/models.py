@@ -255,10 +255,16 @@ class BaselinesConfig:
     simulated data. Paper sizes: ``encoder.embedding`` 512, ``training.epochs`` and
     ``encoder_training.epochs`` 100 with ``patience`` 25, ``batch_size`` 256,
     ``encoder_training.learning_rate`` 1e-4 (authors' AE notebook 1e-2), ``svm.kind``
-    ``svc_linear``, ``imbalance.encoder_windows`` 0.
+    ``svc_linear``, ``imbalance.encoder_windows`` 0, ``train_vehicle_share`` 1.
+
+    ``train_vehicle_share``: both parts learn from the training windows of a random share of
+    the training vehicles (:func:`laneintent.data.split.vehicle_subset`, one draw for both;
+    the test windows are all kept). 0.67 holds the stage's cost at the 600 s recordings' level
+    with the default 900 s ones; 1 = every training vehicle (the paper).
     """
 
     lc_stride_frames: int = field(default=5, metadata=limits(min=1, max=600))
+    train_vehicle_share: float = field(default=0.67, metadata=limits(gt=0, max=1))
     vcnn: VanillaCNNConfig = field(default_factory=VanillaCNNConfig)
     sp_lstm: SocialPoolingLSTMConfig = field(default_factory=SocialPoolingLSTMConfig)
     sp_cnn: SocialPoolingCNNConfig = field(default_factory=SocialPoolingCNNConfig)

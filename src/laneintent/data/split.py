@@ -181,3 +181,33 @@ def seeded_balance(labels: np.ndarray, seed: int,
         As :func:`balance`.
     """
     return balance(labels, rng_for(seed, "balance", purpose))
+
+
+def vehicle_subset(vehicles: np.ndarray, share: float, rng: np.random.Generator) -> np.ndarray:
+    """Positions of the windows of a random ``share`` of the vehicles: ``(M,)`` sorted.
+
+    ``round(share * V)`` of the ``V`` distinct vehicles (at least one) are drawn without
+    replacement, from the vehicles in sorted order, so the draw depends on the set of vehicles,
+    not on the order of the windows. ``share = 1`` keeps every position and draws nothing. A
+    vehicle keeps all its windows or none: the subset is as vehicle-disjoint from a test split
+    as the set it comes from.
+
+    Parameters
+    ----------
+    vehicles
+        Vehicle key of each window, shape ``(N,)`` (``site/recording/id``).
+    share
+        Share of the vehicles kept, in (0, 1].
+    rng
+        Source of the choice (see :func:`rng_for`).
+    """
+    if not 0.0 < share <= 1.0:
+        raise ValueError(f"share must be in (0, 1], got {share}")
+    vehicles = np.asarray(vehicles)
+    if share == 1.0:
+        return np.arange(len(vehicles))
+    distinct, inverse = np.unique(vehicles, return_inverse=True)
+    n_kept = max(1, int(np.rint(share * len(distinct))))
+    chosen = np.zeros(len(distinct), dtype=bool)
+    chosen[rng.choice(len(distinct), size=n_kept, replace=False)] = True
+    return np.flatnonzero(chosen[inverse])
