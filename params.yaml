@@ -15,6 +15,7 @@ download:
     # 12-20 m/s): every recording queues behind the bottleneck, the heavy one below the real mean
     # (600 s, seed 0: heavy mean 12.3 m/s US-101, 14.1 I-80). 4.5 m/s on the heavy one, fitted at
     # 200 s, jams it over 600 s (mean 5.9 / 6.2 m/s; median window speed 4.5 m/s, real 18.3).
+    # Not refitted to 900 s yet: heavy mean 10.5 / 13.2 m/s, median window speed 10.0 (README).
     demand_veh_per_h: [6000.0, 7000.0, 8000.0]   # mainline inflow: mild, moderate, heavy
     bottleneck_speed_m_s: [8.0, 6.0, 7.0]        # speed held just downstream: queues spill back into the section
     us101_ramp_share: 0.04    # on-ramp inflow / mainline inflow
@@ -149,8 +150,9 @@ baselines:
   # epochs 100 with patience 25, encoder lr 1e-4, svm.kind svc_linear, encoder_windows 0 (all),
   # train_vehicle_share 1.
   lc_stride_frames: 5         # "sparse" LCs: keep LC windows at TTLC 0.1, 0.6, 1.1, ... s
-  # Share of the training vehicles both parts learn from (test: every vehicle). 0.67 = 600 of the
-  # 900 s recorded per recording: the stage costs what it did with 600 s recordings; paper: 1.
+  # Share of the training vehicles both parts learn from (test: every vehicle); paper: 1. 0.67 =
+  # 600 of the 900 s per recording: 1.09x the training windows of 600 s recordings, but the stage
+  # scores 1.5x the test windows and costs 1.30x (benchmarks/baselines_cost.py, 394 -> 514 s).
   train_vehicle_share: 0.67
   vcnn:                       # V-CNN: one Conv1d over the TV's 4 features (the authors' sizes)
     seq_len: 20

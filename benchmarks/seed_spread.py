@@ -69,6 +69,26 @@ def with_overrides(params: dict, seed: int, overrides: list[str]) -> dict:
     return result
 
 
+def labelled_overrides(text: str, option: str) -> tuple[str, list[str]]:
+    """``"LABEL:KEY=VALUE,KEY=VALUE"`` (the ``--case`` / ``--variant`` of the benchmarks that
+    compare settings) -> ``(LABEL, ["KEY=VALUE", ...])``; nothing after the colon = the params
+    as they are, and a value may hold commas inside brackets (``[9.0, 8.0, 9.0]``)."""
+    label, sep, rest = text.partition(":")
+    if not sep or not label.strip():
+        raise typer.BadParameter(f"{option} {text!r}: expected LABEL:KEY=VALUE,... "
+                                 "(nothing after the colon = the params as they are)")
+    items, depth, current = [], 0, ""
+    for char in rest:
+        depth += (char == "[") - (char == "]")
+        if char == "," and depth == 0:
+            items.append(current)
+            current = ""
+        else:
+            current += char
+    items.append(current)
+    return label.strip(), [item.strip() for item in items if item.strip()]
+
+
 def run_stage(name: str, options: dict[str, Path], params: Path, log: Path) -> None:
     """``python -m stages.<name>`` from the project root, its output appended to ``log``."""
     command = [sys.executable, "-m", f"stages.{name}"]
@@ -97,6 +117,26 @@ def simulate(workdir: Path, params: dict, seed: int) -> Path:
     run_stage("download", {"out": directory / "raw", "metrics": directory / "download.json"},
               params_file, directory / "log.txt")
     return directory
+
+
+def windows_for(data: Path, params: dict, seed: int) -> Path:
+    """``preprocess``'s windows of ``data``'s recordings for ``params``, built once: reused
+    when a previous run (or ``seed_spread.py``'s cell of the same seed) left them with the same
+    ``base`` and ``preprocess`` params."""
+    cell = data / f"model-{seed}"
+    windows = cell / "windows"
+    previous = cell / "params.yaml"
+    if windows.is_dir() and previous.is_file():
+        old = yaml.safe_load(previous.read_text())
+        if all(old.get(key) == params.get(key) for key in ("base", "preprocess")):
+            return windows
+    cell.mkdir(parents=True, exist_ok=True)
+    previous.write_text(yaml.safe_dump(params, sort_keys=False))
+    (cell / "metrics").mkdir(exist_ok=True)
+    run_stage("preprocess", {"raw": data / "raw", "out": windows,
+                             "metrics": cell / "metrics" / "preprocess.json"},
+              previous, cell / "log.txt")
+    return windows
 
 
 def train_and_transfer(data: Path, cell: Path, params: dict) -> dict:

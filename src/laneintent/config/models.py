@@ -259,8 +259,8 @@ class BaselinesConfig:
 
     ``train_vehicle_share``: both parts learn from the training windows of a random share of
     the training vehicles (:func:`laneintent.data.split.vehicle_subset`, one draw for both;
-    the test windows are all kept). 0.67 holds the stage's cost at the 600 s recordings' level
-    with the default 900 s ones; 1 = every training vehicle (the paper).
+    the test windows are all kept). 0.67 holds the training windows of the default 900 s
+    recordings near what 600 s ones gave (1.09x); 1 = every training vehicle (the paper).
     """
 
     lc_stride_frames: int = field(default=5, metadata=limits(min=1, max=600))
