@@ -5,7 +5,8 @@ default simulation with the real sample only after a whole ``dvc repro``; a cand
 simulation setting needs only its recordings and windows for that. Per variant (``--variant
 LABEL:KEY=VALUE,KEY=VALUE``, dotted ``params.yaml`` keys, nothing after the colon = the params
 as they are) this runs the pipeline's own ``download`` and ``preprocess`` commands for the
-compared site (``--site``, default us101: the sample's road) and compares the windows'
+compared site (``--site``, default us101: the sample's road; for another site only the
+recording figures below compare like with like) and compares the windows'
 :func:`laneintent.evaluation.fidelity.window_measures` with those of the shipped real sample,
 built by the same code (:func:`laneintent.experiments.transfer.reference_windows`) — the
 measures and distances of ``metrics/fidelity.json``. Also per variant: each recording's mean
