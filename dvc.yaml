@@ -24,7 +24,8 @@ stages:
       - download.sim.duration_s
       - download.sim.warmup_s
       - download.sim.demand_veh_per_h
-      - download.sim.bottleneck_speed_m_s
+      - download.sim.us101_bottleneck_speed_m_s
+      - download.sim.i80_bottleneck_speed_m_s
       - download.sim.us101_ramp_share
       - download.sim.us101_exit_share
       - download.sim.i80_ramp_share
@@ -504,7 +505,8 @@ stages:
       - download.sim.duration_s
       - download.sim.warmup_s
       - download.sim.demand_veh_per_h
-      - download.sim.bottleneck_speed_m_s
+      - download.sim.us101_bottleneck_speed_m_s
+      - download.sim.i80_bottleneck_speed_m_s
       - download.sim.us101_ramp_share
       - download.sim.us101_exit_share
       - download.sim.i80_ramp_share

@@ -12,12 +12,17 @@ download:
     duration_s: 900.0
     warmup_s: 60.0        # simulated before recording starts, so the road is filled
     # Congestion fitted to the real US-101 sample (metrics/fidelity.json speed: mean 14.7 m/s, 10-90 %
-    # 12-20 m/s): every recording queues behind the bottleneck, the heavy one below the real mean
-    # (600 s, seed 0: heavy mean 12.3 m/s US-101, 14.1 I-80). 4.5 m/s on the heavy one, fitted at
-    # 200 s, jams it over 600 s (mean 5.9 / 6.2 m/s; median window speed 4.5 m/s, real 18.3).
-    # Not refitted to 900 s yet: heavy mean 10.5 / 13.2 m/s, median window speed 10.0 (README).
+    # 12-20 m/s): every recording queues behind the bottleneck, the heavy one below the real mean.
+    # 8/6/7 m/s, fitted at 600 s (heavy mean 12.3 m/s US-101, 14.1 I-80, seed 0), over 900 s queues
+    # further (10.5 / 13.2 m/s; median window speed 10.0 m/s, real 18.3). US-101 refitted at 900 s,
+    # seed 0 (metrics/fidelity_probe.json): 9/7/7.5 gives heavy mean 14.0 m/s, speed KS 0.47 -> 0.43,
+    # headway KS 0.23 -> 0.18, LK |v_y| p90 1.51x -> 1.39x the real one. I-80 keeps 8/6/7: 9/7/7.5
+    # there cuts its right changes 194 -> 157, left per right 6.3 -> 7.9 against the target 4.4
+    # (metrics/fidelity_probe_i80.json).
     demand_veh_per_h: [6000.0, 7000.0, 8000.0]   # mainline inflow: mild, moderate, heavy
-    bottleneck_speed_m_s: [8.0, 6.0, 7.0]        # speed held just downstream: queues spill back into the section
+    # speed held just downstream, per recording: queues spill back into the section
+    us101_bottleneck_speed_m_s: [9.0, 7.0, 7.5]
+    i80_bottleneck_speed_m_s: [8.0, 6.0, 7.0]
     us101_ramp_share: 0.04    # on-ramp inflow / mainline inflow
     us101_exit_share: 0.04    # share of traffic leaving by the US-101 off-ramp
     i80_ramp_share: 0.08

@@ -12,11 +12,12 @@ built by the same code (:func:`laneintent.experiments.transfer.reference_windows
 measures and distances of ``metrics/fidelity.json``. Also per variant: each recording's mean
 speed, lane changes left / right and lane changes per vehicle (``metrics/download.json``).
 
-Example (the 900 s default against heavier or lighter bottlenecks)::
+Example (the 900 s default against heavier or lighter bottlenecks; with ``--site i80``, vary
+``download.sim.i80_bottleneck_speed_m_s``)::
 
     python benchmarks/fidelity_probe.py --workdir /tmp/probe \\
         --variant "default:" \\
-        --variant "bottleneck 9/8/9:download.sim.bottleneck_speed_m_s=[9.0, 8.0, 9.0]"
+        --variant "bottleneck 9/8/9:download.sim.us101_bottleneck_speed_m_s=[9.0, 8.0, 9.0]"
 
 About 3-4 min per variant on 2 cores (one site's three recordings).
 """

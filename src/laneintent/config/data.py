@@ -19,9 +19,11 @@ class SimConfig:
 
     Three recordings per site with rising demand (mild, moderate, heavy), as NGSIM's three
     15-minute periods: ``demand_veh_per_h`` is the mainline inflow of each, and
-    ``bottleneck_speed_m_s`` the speed held on the road just downstream of the section (a
-    variable speed sign 50 m after it; a value at or above the 29 m/s limit means none), so that
-    queues spill back into the section as in NGSIM's congested periods. The defaults equal
+    ``us101_bottleneck_speed_m_s`` / ``i80_bottleneck_speed_m_s`` the speed held on the site's
+    road just downstream of the section (a variable speed sign 50 m after it; a value at or
+    above the 29 m/s limit means none), so that queues spill back into the section as in
+    NGSIM's congested periods. One list per site, because the two roads queue differently
+    behind the same sign (the merge and the lane count differ). The defaults equal
     ``params.yaml``, whose comments name the real targets each value was fitted to: congestion,
     lateral dynamics of lane changes and tracking noise to the real US-101 sample
     (``metrics/fidelity.json``), lane-change rates to NGSIM (REFERENCE.md: about 0.15-0.2 per
@@ -63,7 +65,10 @@ class SimConfig:
     demand_veh_per_h: tuple[float, ...] = field(
         default=(6000.0, 7000.0, 8000.0), metadata=limits(gt=0, max=20000)
     )
-    bottleneck_speed_m_s: tuple[float, ...] = field(
+    us101_bottleneck_speed_m_s: tuple[float, ...] = field(
+        default=(9.0, 7.0, 7.5), metadata=limits(gt=0, max=50)
+    )
+    i80_bottleneck_speed_m_s: tuple[float, ...] = field(
         default=(8.0, 6.0, 7.0), metadata=limits(gt=0, max=50)
     )
     us101_ramp_share: float = field(default=0.04, metadata=limits(min=0, max=1))
@@ -99,7 +104,8 @@ class SimConfig:
     noise_moves_lanes: bool = False
 
     def __post_init__(self) -> None:
-        for key in ("demand_veh_per_h", "bottleneck_speed_m_s"):
+        for key in ("demand_veh_per_h", "us101_bottleneck_speed_m_s",
+                    "i80_bottleneck_speed_m_s"):
             values = getattr(self, key)
             if len(values) != 3:
                 raise ConfigError(
@@ -117,6 +123,14 @@ class SimConfig:
                 f"params: download.sim.action_step_s = {self.action_step_s}: must be a "
                 "multiple of the 0.1 s step"
             )
+
+    def bottleneck_speeds_m_s(self, site: str) -> tuple[float, ...]:
+        """The bottleneck speed of each of ``site``'s recordings (mild, moderate, heavy)."""
+        if site == "us101":
+            return self.us101_bottleneck_speed_m_s
+        if site == "i80":
+            return self.i80_bottleneck_speed_m_s
+        raise ConfigError(f"download.sim simulates us101 and i80, not {site!r}")
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,7 @@ from laneintent.data.sources.sim import (
     Simulations,
     find_sumo_binary,
     recording_seeds,
+    scene_command,
     simulate_site,
 )
 from laneintent.data.sources.sim_fcd import lane_ids_from_position
@@ -83,8 +84,38 @@ def test_recording_seeds_differ_per_site_and_recording() -> None:
 def test_config_rejects_a_demand_list_of_the_wrong_length() -> None:
     with pytest.raises(ConfigError, match="demand_veh_per_h"):
         parse_section(SimConfig, {"demand_veh_per_h": [5000.0, 6000.0]}, "download.sim")
+    for key in ("us101_bottleneck_speed_m_s", "i80_bottleneck_speed_m_s"):
+        with pytest.raises(ConfigError, match=f"download.sim.{key} = \\[10.0\\]: expected 3"):
+            parse_section(SimConfig, {key: [10.0]}, "download.sim")
+
+
+def test_config_rejects_the_retired_shared_bottleneck_key() -> None:
     with pytest.raises(ConfigError, match="bottleneck_speed_m_s"):
-        parse_section(SimConfig, {"bottleneck_speed_m_s": [10.0]}, "download.sim")
+        parse_section(SimConfig, {"bottleneck_speed_m_s": [8.0, 6.0, 7.0]}, "download.sim")
+
+
+def test_each_site_reads_its_own_bottleneck_list() -> None:
+    config = SimConfig(us101_bottleneck_speed_m_s=(9.0, 7.0, 7.5),
+                       i80_bottleneck_speed_m_s=(8.0, 6.0, 7.0))
+    assert config.bottleneck_speeds_m_s("us101") == (9.0, 7.0, 7.5)
+    assert config.bottleneck_speeds_m_s("i80") == (8.0, 6.0, 7.0)
+    with pytest.raises(ConfigError, match="'highd'"):
+        config.bottleneck_speeds_m_s("highd")
+
+
+@pytest.mark.parametrize(("site", "index", "expected"),
+                         [("us101", 2, 3.5), ("i80", 2, 5.5), ("us101", 0, 4.0), ("i80", 1, 6.0)])
+def test_a_scene_holds_its_site_and_recording_bottleneck(site: str, index: int, expected: float,
+                                                         tmp_path: Path) -> None:
+    import xml.etree.ElementTree as ET
+
+    config = replace(SCENE, us101_bottleneck_speed_m_s=(4.0, 5.0, 3.5),
+                     i80_bottleneck_speed_m_s=(7.0, 6.0, 5.5))
+    cmd, _ = scene_command(site, config, seed=0, index=index, workdir=tmp_path)
+    additional = Path(cmd[cmd.index("--additional-files") + 1])
+    sign = ET.parse(additional).getroot().find("variableSpeedSign")
+    assert sign is not None
+    assert [float(step.get("speed", "nan")) for step in sign.findall("step")] == [expected]
 
 
 def test_bottleneck_sign_holds_every_exit_lane_at_the_speed(tmp_path: Path) -> None:
@@ -104,8 +135,11 @@ def test_bottleneck_sign_holds_every_exit_lane_at_the_speed(tmp_path: Path) -> N
 
 @pytest.mark.slow
 def test_bottleneck_queues_only_its_recording(tmp_path: Path) -> None:
-    free = replace(SCENE, duration_s=30.0, warmup_s=50.0, bottleneck_speed_m_s=(30.0,) * 3)
-    queued = replace(free, bottleneck_speed_m_s=(30.0, 30.0, 2.0))
+    free = replace(SCENE, duration_s=30.0, warmup_s=50.0, us101_bottleneck_speed_m_s=(2.0,) * 3,
+                   i80_bottleneck_speed_m_s=(30.0,) * 3)
+    # The other site's list does not reach this one.
+    queued = replace(free, i80_bottleneck_speed_m_s=(30.0, 30.0, 2.0),
+                     us101_bottleneck_speed_m_s=(30.0,) * 3)
     a = list(simulate_site("i80", free, seed=3, workdir=tmp_path / "free"))
     b = list(simulate_site("i80", queued, seed=3, workdir=tmp_path / "queued"))
     assert a[0].table.equals(b[0].table) and a[1].table.equals(b[1].table)

@@ -1,10 +1,10 @@
 """Simulated NGSIM-like recordings: SUMO with the sublane model, converted to NGSIM rows.
 
 Per site, one road network (:mod:`laneintent.data.sources.sumo_network`) and three recordings with
-rising demand and congestion (mild, moderate, heavy; ``SimConfig.demand_veh_per_h``, and
-``SimConfig.bottleneck_speed_m_s`` held by a variable speed sign on the ``exit`` edge just
-downstream of the section, whose queue spills back into it), as NGSIM's three 15-minute
-periods. Each recording is a SUMO run at 0.1 s steps with the SL2015 sublane
+rising demand and congestion (mild, moderate, heavy; ``SimConfig.demand_veh_per_h``, and the
+site's ``SimConfig.<site>_bottleneck_speed_m_s`` held by a variable speed sign on the ``exit``
+edge just downstream of the section, whose queue spills back into it), as NGSIM's three
+15-minute periods. Each recording is a SUMO run at 0.1 s steps with the SL2015 sublane
 lane-change model (``--lateral-resolution``): lane changes are gradual, with the lateral speed
 ramped by a bounded lateral acceleration (an S-shaped lateral profile over seconds), and
 ``lcSigma`` makes lane-keeping vehicles wander within their lane.
@@ -280,7 +280,8 @@ def _plan_runs(site: str, config: SimConfig, seed: int, workdir: Path, net: Path
     end_s = config.warmup_s + config.duration_s
     runs = []
     for index, (recording, veh_per_h, bottleneck_speed) in enumerate(
-        zip(RECORDINGS[site], config.demand_veh_per_h, config.bottleneck_speed_m_s, strict=True)
+        zip(RECORDINGS[site], config.demand_veh_per_h, config.bottleneck_speeds_m_s(site),
+            strict=True)
     ):
         sumo_seed, _ = recording_seeds(seed, site, index)
         rou = workdir / f"{recording}.rou.xml"
@@ -344,7 +345,7 @@ def scene_command(site: str, config: SimConfig, *, seed: int, index: int,
     cmd = _sumo_command(find_sumo_binary("sumo"), net, rou, None, None, config, sumo_seed,
                         end_s)
     bottleneck = workdir / f"{recording}.add.xml"
-    if write_bottleneck(bottleneck, site, config.bottleneck_speed_m_s[index]):
+    if write_bottleneck(bottleneck, site, config.bottleneck_speeds_m_s(site)[index]):
         cmd += ["--additional-files", str(bottleneck)]
     return cmd, noise_seed
 
