@@ -14,14 +14,15 @@ download:
     # Congestion fitted to the real US-101 sample (metrics/fidelity.json speed: mean 14.7 m/s, 10-90 %
     # 12-20 m/s): every recording queues behind the bottleneck, the heavy one below the real mean.
     # 8/6/7 m/s, fitted at 600 s (heavy mean 12.3 m/s US-101, 14.1 I-80, seed 0), over 900 s queues
-    # further (10.5 / 13.2 m/s; median window speed 10.0 m/s, real 18.3). US-101 refitted at 900 s,
-    # seed 0 (metrics/fidelity_probe.json): 9/7/7.5 gives heavy mean 14.0 m/s, speed KS 0.47 -> 0.43,
-    # headway KS 0.23 -> 0.18, LK |v_y| p90 1.51x -> 1.39x the real one. I-80 keeps 8/6/7: 9/7/7.5
-    # there cuts its right changes 194 -> 157, left per right 6.3 -> 7.9 against the target 4.4
+    # further (10.5 / 13.2 m/s; median window speed 10.0 m/s, real 18.3). Refit tried at 900 s, not
+    # adopted: US-101 9/7/7.5 brings the windows closer (metrics/fidelity_probe.json: speed KS
+    # 0.47 -> 0.43, headway KS 0.23 -> 0.18, LK |v_y| p90 1.51x -> 1.39x the real one) but lowers
+    # real balanced accuracy on each of seeds 0-2 (mean 0.801 -> 0.753, LCR recall 0.691 -> 0.625;
+    # metrics/claims_us101_refit.md); on I-80 it cuts right changes 194 -> 157
     # (metrics/fidelity_probe_i80.json).
     demand_veh_per_h: [6000.0, 7000.0, 8000.0]   # mainline inflow: mild, moderate, heavy
     # speed held just downstream, per recording: queues spill back into the section
-    us101_bottleneck_speed_m_s: [9.0, 7.0, 7.5]
+    us101_bottleneck_speed_m_s: [8.0, 6.0, 7.0]
     i80_bottleneck_speed_m_s: [8.0, 6.0, 7.0]
     us101_ramp_share: 0.04    # on-ramp inflow / mainline inflow
     us101_exit_share: 0.04    # share of traffic leaving by the US-101 off-ramp

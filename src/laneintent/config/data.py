@@ -23,11 +23,12 @@ class SimConfig:
     road just downstream of the section (a variable speed sign 50 m after it; a value at or
     above the 29 m/s limit means none), so that queues spill back into the section as in
     NGSIM's congested periods. One list per site, because the two roads queue differently
-    behind the same sign (the merge and the lane count differ). The defaults equal
-    ``params.yaml``, whose comments name the real targets each value was fitted to: congestion,
-    lateral dynamics of lane changes and tracking noise to the real US-101 sample
-    (``metrics/fidelity.json``), lane-change rates to NGSIM (REFERENCE.md: about 0.15-0.2 per
-    vehicle, left changes dominating on I-80, relatively more right changes on US-101).
+    behind the same sign (the merge and the lane count differ); by default they are equal.
+    The defaults equal ``params.yaml``, whose comments name the real targets each value was
+    fitted to: congestion, lateral dynamics of lane changes and tracking noise to the real
+    US-101 sample (``metrics/fidelity.json``), lane-change rates to NGSIM (REFERENCE.md: about
+    0.15-0.2 per vehicle, left changes dominating on I-80, relatively more right changes on
+    US-101).
 
     Traffic: ``us101_ramp_share`` / ``i80_ramp_share`` = on-ramp inflow as a share of the
     mainline inflow; ``us101_exit_share`` = share of the traffic that leaves by the US-101
@@ -66,7 +67,7 @@ class SimConfig:
         default=(6000.0, 7000.0, 8000.0), metadata=limits(gt=0, max=20000)
     )
     us101_bottleneck_speed_m_s: tuple[float, ...] = field(
-        default=(9.0, 7.0, 7.5), metadata=limits(gt=0, max=50)
+        default=(8.0, 6.0, 7.0), metadata=limits(gt=0, max=50)
     )
     i80_bottleneck_speed_m_s: tuple[float, ...] = field(
         default=(8.0, 6.0, 7.0), metadata=limits(gt=0, max=50)
