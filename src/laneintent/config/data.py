@@ -80,7 +80,7 @@ class SimConfig:
     truck_share: float = field(default=0.03, metadata=limits(min=0, max=1))
     motorcycle_share: float = field(default=0.01, metadata=limits(min=0, max=1))
     lateral_resolution_m: float = field(default=0.4, metadata=limits(gt=0, max=3.7))
-    lc_sigma: float = field(default=0.65, metadata=limits(min=0, max=1))
+    lc_sigma: float = field(default=0.8, metadata=limits(min=0, max=1))
     lc_speed_gain: float = field(default=0.01, metadata=limits(min=0))
     lc_speed_gain_right: float = field(default=1.0, metadata=limits(min=0))
     lc_keep_right: float = field(default=0.5, metadata=limits(min=0))

@@ -9,9 +9,10 @@ import pandas as pd
 import pytest
 
 from laneintent.config import SimConfig
-from laneintent.data.schema import FEET
+from laneintent.data.schema import FEET, plausible_ranges
 from laneintent.data.sites import US101_AUX_SPAN, sim_geometry
 from laneintent.data.sources.sim_fcd import fcd_to_ngsim, lane_ids_from_position
+from laneintent.errors import ConfigError
 
 # ---------------------------------------------------------------------------------------------
 # lane ids from positions
@@ -135,3 +136,35 @@ def test_tracking_noise_moves_positions_but_not_the_lane_ids() -> None:
     expected = lane_ids_from_position(moved["Local_X"].to_numpy() * FEET,
                                       moved["Local_Y"].to_numpy() * FEET, g)
     assert moved["Lane_ID"].tolist() == expected.tolist()
+
+
+def test_noise_beyond_the_roads_plausible_range_names_the_noise_settings() -> None:
+    # A vehicle 4.8 m left of the leftmost border (the parser allows 5 m): as tracked without
+    # noise it passes; 0.5 m of smooth noise over 20 s carries it past the 5 m, and the error
+    # names the settings, the vehicle, its frame and where it was written, not a temporary file.
+    g = sim_geometry("us101")
+    low, high = plausible_ranges(g)["local_x"]
+    true_x = low + 0.2
+    fcd = _fcd([(10.0 + 0.1 * k, "a", 100.0 + 2.0 * k, -true_x, 20.0, "c2s0")
+                for k in range(200)])
+    quiet = fcd_to_ngsim(fcd, g, replace(SimConfig(), tracking_noise=False), warmup_s=10.0,
+                         noise_seed=3, start_ms=1_000_000, origin_ft=(0.0, 0.0))
+    assert (quiet["Local_X"] * FEET >= low).all()
+    noisy = replace(SimConfig(), noise_lateral_m=0.5, noise_amplitude_spread=0.0,
+                    noise_correlation_s=0.5)
+    with pytest.raises(ConfigError) as caught:
+        fcd_to_ngsim(fcd, g, noisy, warmup_s=10.0, noise_seed=3, start_ms=1_000_000,
+                     origin_ft=(0.0, 0.0))
+    message = str(caught.value)
+    assert message.startswith("params: download.sim.noise_lateral_m = 0.5 with "
+                              "noise_amplitude_spread = 0 and noise_jitter_m = 0: ")
+    assert "moves vehicle 1 at frame " in message
+    assert f"from Local_X {true_x:.2f} m to " in message
+    assert f"outside the {low:.2f} to {high:.2f} m the road allows" in message
+    written = float(message.split(" m to ")[1].split(" m,")[0])
+    assert written < low
+    # The check is the parser's: rows it lets through pass the NGSIM plausibility check.
+    inside = fcd_to_ngsim(fcd, g, replace(noisy, noise_lateral_m=0.05), warmup_s=10.0,
+                          noise_seed=3, start_ms=1_000_000, origin_ft=(0.0, 0.0))
+    x = inside["Local_X"].to_numpy() * FEET
+    assert (x >= low).all() and (x <= high).all() and x.min() < true_x

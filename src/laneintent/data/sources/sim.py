@@ -45,7 +45,7 @@ from laneintent.data.sources.sumo_network import (
     write_bottleneck,
     write_demand,
 )
-from laneintent.errors import LaneintentError
+from laneintent.errors import ConfigError, LaneintentError
 from laneintent.processes import die_with_parent
 
 RECORDING_START_MS = {
@@ -391,10 +391,13 @@ def _convert_run(run: _Run, site: str, geometry: SiteGeometry, config: SimConfig
     """A finished run's FCD as NGSIM rows (feet) and its figures; the FCD file is removed."""
     started = time.perf_counter()
     _, noise_seed = recording_seeds(seed, site, run.index)
-    rows = fcd_to_ngsim(pq.read_table(run.fcd).to_pandas(), geometry, config,
-                        warmup_s=config.warmup_s, noise_seed=noise_seed,
-                        start_ms=RECORDING_START_MS[site][run.index],
-                        origin_ft=GLOBAL_ORIGIN_FT[site])
+    try:
+        rows = fcd_to_ngsim(pq.read_table(run.fcd).to_pandas(), geometry, config,
+                            warmup_s=config.warmup_s, noise_seed=noise_seed,
+                            start_ms=RECORDING_START_MS[site][run.index],
+                            origin_ft=GLOBAL_ORIGIN_FT[site])
+    except ConfigError as error:
+        raise ConfigError(f"{site}/{run.recording}: {error}") from None
     stats = _sumo_statistics(workdir / f"{run.recording}.stats.xml")
     figures = {
         "sim_wall_s": round(stats["sumo_wall_s"] + time.perf_counter() - started, 2),

@@ -33,10 +33,10 @@ import pandas as pd
 
 from laneintent.config import SimConfig
 from laneintent.data.noise import track_starts, tracking_noise
-from laneintent.data.schema import FEET
+from laneintent.data.schema import FEET, plausible_ranges
 from laneintent.data.sites import SiteGeometry
 from laneintent.data.sources.sumo_network import VEHICLE_CLASSES, vtype_id
-from laneintent.errors import LaneintentError
+from laneintent.errors import ConfigError, LaneintentError
 
 STEP_S = 0.1
 """SUMO step and NGSIM frame period (10 Hz)."""
@@ -124,6 +124,7 @@ def fcd_to_ngsim(fcd: pd.DataFrame, geometry: SiteGeometry, config: SimConfig, *
     track_start = track_starts(vehicle)
     local_x_ft, local_y_ft, lane = _tracked_positions(local_x, local_y, track_start, geometry,
                                                       config, noise_seed)
+    check_noisy_lateral(local_x_ft * FEET, local_x, vehicle, frame, geometry, config)
     local_y = local_y_ft * FEET
     v_class, v_length, v_width = vehicle_sizes(vtype)
     ahead, behind = neighbours_in_lane(frame, lane, local_y, vehicle)
@@ -156,6 +157,34 @@ def fcd_to_ngsim(fcd: pd.DataFrame, geometry: SiteGeometry, config: SimConfig, *
         "Space_Headway": np.round(space / FEET, 2),
         "Time_Headway": np.round(time_headway, 2),
     })
+
+
+def check_noisy_lateral(written_x: np.ndarray, true_x: np.ndarray, vehicle: np.ndarray,
+                        frame: np.ndarray, geometry: SiteGeometry, config: SimConfig) -> None:
+    """Raise :class:`~laneintent.errors.ConfigError` when the tracking noise wrote a lateral
+    position beyond what the NGSIM parser accepts on this road.
+
+    The parser rejects ``Local_X`` beyond the road's plausible range
+    (:func:`laneintent.data.schema.plausible_ranges`), rightly for real files. A simulated
+    recording fails it only when the noise settings give some track a lateral error of metres
+    (a large ``noise_lateral_m`` times a heavy-tailed per-track factor,
+    ``noise_amplitude_spread``). The parser would then name a row of a temporary file; this
+    names the settings instead. ``written_x``, ``true_x``: shape ``(N,)``, m.
+    """
+    if not config.tracking_noise:
+        return
+    low, high = plausible_ranges(geometry)["local_x"]
+    outside = np.flatnonzero((written_x < low) | (written_x > high))
+    if len(outside) == 0:
+        return
+    row = outside[0]
+    raise ConfigError(
+        f"params: download.sim.noise_lateral_m = {config.noise_lateral_m:g} with "
+        f"noise_amplitude_spread = {config.noise_amplitude_spread:g} and noise_jitter_m = "
+        f"{config.noise_jitter_m:g}: the tracking noise "
+        f"moves vehicle {vehicle[row]} at frame {frame[row]} from Local_X "
+        f"{true_x[row]:.2f} m to {written_x[row]:.2f} m, outside the {low:.2f} to {high:.2f} m "
+        f"the road allows ({len(outside)} rows in all); lower either")
 
 
 def _in_section(fcd: pd.DataFrame, geometry: SiteGeometry, warmup_s: float) -> pd.DataFrame:
