@@ -135,7 +135,9 @@ def test_bottleneck_sign_holds_every_exit_lane_at_the_speed(tmp_path: Path) -> N
 
 @pytest.mark.slow
 def test_bottleneck_queues_only_its_recording(tmp_path: Path) -> None:
-    free = replace(SCENE, duration_s=30.0, warmup_s=50.0, us101_bottleneck_speed_m_s=(2.0,) * 3,
+    # 80 s of warm-up let the queue reach the section (with lc_sigma 0.8, 50 s left the
+    # queued recording at 20.3 against 22.5 m/s; 80 s: 11.8 against 25.6).
+    free = replace(SCENE, duration_s=30.0, warmup_s=80.0, us101_bottleneck_speed_m_s=(2.0,) * 3,
                    i80_bottleneck_speed_m_s=(30.0,) * 3)
     # The other site's list does not reach this one.
     queued = replace(free, i80_bottleneck_speed_m_s=(30.0, 30.0, 2.0),
@@ -178,7 +180,10 @@ def test_scene_tables_hold_the_schema_and_lane_ids(scene) -> None:
         for lane_id in np.unique(lane):
             spec = g.lane(int(lane_id))
             here = np.clip(y[lane == lane_id], 0.0, g.length)
-            assert here.min() >= spec.start and here.max() <= spec.end, lane_id
+            # The lane id follows the true position, Local_Y carries the tracking noise: a
+            # vehicle entering the auxiliary lane at its start may be written up to the
+            # noise before it (seen: 0.21 m), as at the section's ends above.
+            assert here.min() >= spec.start - 2.0 and here.max() <= spec.end + 2.0, lane_id
         lanes_seen |= set(np.unique(lane).tolist())
         assert rec.repairs["duplicate_rows_dropped"] == 0
         assert rec.figures["sim_wall_s"] > 0 and rec.figures["vehicles_inserted"] > 0
