@@ -4,9 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.stats import kurtosis
+from scipy.stats import kurtosis, norm
 
-from laneintent.data.noise import track_starts, tracking_noise
+from laneintent.data.noise import (
+    amplitude_factor,
+    amplitude_power,
+    track_starts,
+    tracking_noise,
+)
 
 N_TRACKS, LENGTH = 600, 400
 
@@ -51,6 +56,29 @@ def test_amplitude_spread_keeps_the_std_and_makes_tails_heavier() -> None:
     per_track = spread.std(axis=1)
     assert per_track.max() / per_track.min() > 10  # some vehicles are tracked far worse
     assert kurtosis(spread.ravel()) > kurtosis(plain.ravel()) + 1.0
+
+
+def test_amplitude_bound_caps_the_worst_tracks_only() -> None:
+    z = np.random.default_rng(5).standard_normal(400_000)
+    free, capped = amplitude_factor(0.8, z), amplitude_factor(0.8, z, 4.0)
+    assert free.max() > 10 and capped.max() == 4.0
+    # exp(0.8 z - 0.64) reaches 4 at z = (ln 4 + 0.64) / 0.8 = 2.53: 0.57 % of the tracks.
+    assert np.mean(capped == 4.0) == pytest.approx(norm.sf((np.log(4) + 0.64) / 0.8), rel=0.05)
+    np.testing.assert_array_equal(capped[free < 4], free[free < 4])
+    # E[factor**2]: 1 unbounded; Phi(a - 2s) + c**2 (1 - Phi(a)) = 0.915 with the bound.
+    assert np.mean(free**2) == pytest.approx(amplitude_power(0.8), rel=0.05)
+    assert amplitude_power(0.8) == 1.0
+    assert np.mean(capped**2) == pytest.approx(amplitude_power(0.8, 4.0), rel=0.01)
+    assert amplitude_power(0.8, 4.0) == pytest.approx(0.915, abs=0.001)
+    assert amplitude_power(0.0, 4.0) == 1.0
+
+
+def test_bounded_tracks_have_at_most_the_bound_times_the_std() -> None:
+    bounded = _tracks(0.2, correlation_s=1.0, amplitude_spread=0.8, amplitude_max=3.0)
+    per_track = bounded.std(axis=1)
+    # A track of 40 s is ~40 correlation times long: its std is within ~15 % of its scale.
+    assert per_track.max() < 0.2 * 3.0 * 1.2
+    assert bounded.std() == pytest.approx(0.2 * np.sqrt(amplitude_power(0.8, 3.0)), rel=0.1)
 
 
 def test_tracks_are_independent_and_zero_noise_is_zero() -> None:

@@ -65,7 +65,8 @@ def _offline_noise(config, n_tracks: int, rows: int, seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     starts = track_starts(np.repeat(np.arange(n_tracks), rows))
     shape = {"correlation_s": config.noise_correlation_s, "jitter_std": config.noise_jitter_m,
-             "amplitude_spread": config.noise_amplitude_spread}
+             "amplitude_spread": config.noise_amplitude_spread,
+             "amplitude_max": config.noise_amplitude_max}
     x = tracking_noise(starts, n_tracks * rows, config.noise_lateral_m, rng, **shape)
     y = tracking_noise(starts, n_tracks * rows, config.noise_longitudinal_m, rng, **shape)
     return np.stack([x, y], axis=-1).reshape(n_tracks, rows, 2)

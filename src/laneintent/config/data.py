@@ -56,7 +56,8 @@ class SimConfig:
     ``noise_longitudinal_m`` = standard deviation of a smooth Gaussian process with correlation
     time ``noise_correlation_s``; ``noise_jitter_m`` = standard deviation of white frame-to-frame
     jitter on top (both axes); ``noise_amplitude_spread`` = log-normal spread of each track's
-    noise amplitude (some vehicles are tracked worse than others); ``noise_moves_lanes``: read
+    noise amplitude (some vehicles are tracked worse than others), bounded by
+    ``noise_amplitude_max`` (times ``noise_lateral_m`` at most); ``noise_moves_lanes``: read
     lane ids off the noisy position (tracker drift near a border becomes a lane change) instead
     of the true one.
     """
@@ -102,6 +103,7 @@ class SimConfig:
     noise_correlation_s: float = field(default=1.5, metadata=limits(gt=0, max=30))
     noise_jitter_m: float = field(default=0.0, metadata=limits(min=0, max=2))
     noise_amplitude_spread: float = field(default=0.8, metadata=limits(min=0, max=2))
+    noise_amplitude_max: float = field(default=4.0, metadata=limits(min=1, max=100))
     noise_moves_lanes: bool = False
 
     def __post_init__(self) -> None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.signal import fftconvolve
+from scipy.special import ndtr
 
 from laneintent.data.schema import FRAME_PERIOD_S
 
@@ -19,7 +20,8 @@ NOISE_KERNEL_SPAN = 4.0
 
 def tracking_noise(track_start: np.ndarray, n_rows: int, std: float,
                    rng: np.random.Generator, *, correlation_s: float = 1.0,
-                   jitter_std: float = 0.0, amplitude_spread: float = 0.0) -> np.ndarray:
+                   jitter_std: float = 0.0, amplitude_spread: float = 0.0,
+                   amplitude_max: float = np.inf) -> np.ndarray:
     """Per-row tracking noise, shape ``(n_rows,)``, independent per track.
 
     ``track_start`` holds the first row of each track (rows sorted by track, then frame).
@@ -31,7 +33,10 @@ def tracking_noise(track_start: np.ndarray, n_rows: int, std: float,
     ``amplitude_spread``: some vehicles are tracked worse than others (size, occlusion), so
     each track's smooth part is scaled by ``exp(s z - s**2)``, ``z ~ N(0, 1)``, ``s`` =
     ``amplitude_spread``; ``E[factor**2] = 1`` keeps the overall standard deviation at ``std``
-    while the tails grow heavier.
+    while the tails grow heavier. ``amplitude_max`` bounds the factor: an unbounded log-normal
+    gives a rare track metres of error (a lane's width, beyond any video tracker, and off the
+    road: :func:`laneintent.data.sources.sim_fcd.check_noisy_lateral`), and the bound lowers
+    ``E[factor**2]`` to :func:`amplitude_power`.
     """
     if n_rows == 0 or (std <= 0 and jitter_std <= 0):
         return np.zeros(n_rows)
@@ -42,7 +47,8 @@ def tracking_noise(track_start: np.ndarray, n_rows: int, std: float,
         kernel = noise_kernel(correlation_s)
         half = len(kernel) // 2
         white = rng.standard_normal((len(lengths), width + 2 * half))
-        factor = amplitude_factor(amplitude_spread, rng.standard_normal((len(lengths), 1)))
+        factor = amplitude_factor(amplitude_spread, rng.standard_normal((len(lengths), 1)),
+                                  amplitude_max)
         padded += std * factor * fftconvolve(white, kernel[None, :], mode="valid", axes=1)
     if jitter_std > 0:
         padded += jitter_std * rng.standard_normal((len(lengths), width))
@@ -65,10 +71,26 @@ def noise_kernel(correlation_s: float) -> np.ndarray:
     return kernel
 
 
-def amplitude_factor(amplitude_spread: float, z: np.ndarray) -> np.ndarray:
-    """Per-track scale ``exp(s z - s**2)`` of the smooth noise (``E[factor**2] = 1``), from
+def amplitude_factor(amplitude_spread: float, z: np.ndarray,
+                     amplitude_max: float = np.inf) -> np.ndarray:
+    """Per-track scale ``min(exp(s z - s**2), amplitude_max)`` of the smooth noise, from
     standard normal draws ``z``; see :func:`tracking_noise`."""
-    return np.exp(amplitude_spread * z - amplitude_spread**2)
+    return np.minimum(np.exp(amplitude_spread * z - amplitude_spread**2), amplitude_max)
+
+
+def amplitude_power(amplitude_spread: float, amplitude_max: float = np.inf) -> float:
+    """``E[factor**2]`` of :func:`amplitude_factor`: the noise variance as a share of ``std**2``.
+
+    With ``a = (ln c + s**2) / s`` the draw ``z`` at which the factor reaches the bound ``c``:
+    ``Phi(a - 2 s) + c**2 (1 - Phi(a))`` (1 without a bound, or without a spread and ``c >= 1``).
+    """
+    s, c = amplitude_spread, amplitude_max
+    if s == 0:
+        return min(1.0, c) ** 2
+    if not np.isfinite(c):
+        return 1.0
+    a = (np.log(c) + s**2) / s
+    return float(ndtr(a - 2 * s) + c**2 * (1 - ndtr(a)))
 
 
 def track_starts(track: np.ndarray) -> np.ndarray:

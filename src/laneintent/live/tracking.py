@@ -102,6 +102,7 @@ class CausalTrackingNoise:
         self.std = np.array([config.noise_lateral_m, config.noise_longitudinal_m])
         self.jitter_std = config.noise_jitter_m
         self.amplitude_spread = config.noise_amplitude_spread
+        self.amplitude_max = config.noise_amplitude_max
         self.kernel = noise_kernel(config.noise_correlation_s)
         self.span = len(self.kernel)
         self._white = np.zeros((0, 2, self.span))
@@ -135,7 +136,8 @@ class CausalTrackingNoise:
         new = vehicle[~self._started[vehicle]]
         if len(new) and smooth:
             self._factor[new] = amplitude_factor(self.amplitude_spread,
-                                                 self.rng.standard_normal((len(new), 2)))
+                                                 self.rng.standard_normal((len(new), 2)),
+                                                 self.amplitude_max)
             # white[0 .. 2h - 1]; white[j + 2h] is drawn with row j below.
             self._white[new, :, : span - 1] = self.rng.standard_normal((len(new), 2, span - 1))
         self._started[new] = True

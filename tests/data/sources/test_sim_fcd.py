@@ -157,7 +157,8 @@ def test_noise_beyond_the_roads_plausible_range_names_the_noise_settings() -> No
                      origin_ft=(0.0, 0.0))
     message = str(caught.value)
     assert message.startswith("params: download.sim.noise_lateral_m = 0.5 with "
-                              "noise_amplitude_spread = 0 and noise_jitter_m = 0: ")
+                              "noise_amplitude_spread = 0 (factor at most noise_amplitude_max "
+                              "= 4) and noise_jitter_m = 0: ")
     assert "moves vehicle 1 at frame " in message
     assert f"from Local_X {true_x:.2f} m to " in message
     assert f"outside the {low:.2f} to {high:.2f} m the road allows" in message

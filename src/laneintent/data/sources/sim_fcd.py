@@ -180,11 +180,12 @@ def check_noisy_lateral(written_x: np.ndarray, true_x: np.ndarray, vehicle: np.n
     row = outside[0]
     raise ConfigError(
         f"params: download.sim.noise_lateral_m = {config.noise_lateral_m:g} with "
-        f"noise_amplitude_spread = {config.noise_amplitude_spread:g} and noise_jitter_m = "
+        f"noise_amplitude_spread = {config.noise_amplitude_spread:g} (factor at most "
+        f"noise_amplitude_max = {config.noise_amplitude_max:g}) and noise_jitter_m = "
         f"{config.noise_jitter_m:g}: the tracking noise "
         f"moves vehicle {vehicle[row]} at frame {frame[row]} from Local_X "
         f"{true_x[row]:.2f} m to {written_x[row]:.2f} m, outside the {low:.2f} to {high:.2f} m "
-        f"the road allows ({len(outside)} rows in all); lower either")
+        f"the road allows ({len(outside)} rows in all); lower one of them")
 
 
 def _in_section(fcd: pd.DataFrame, geometry: SiteGeometry, warmup_s: float) -> pd.DataFrame:
@@ -221,7 +222,8 @@ def _tracked_positions(local_x: np.ndarray, local_y: np.ndarray, track_start: np
         rng = np.random.default_rng(noise_seed)
         shape = {"correlation_s": config.noise_correlation_s,
                  "jitter_std": config.noise_jitter_m,
-                 "amplitude_spread": config.noise_amplitude_spread}
+                 "amplitude_spread": config.noise_amplitude_spread,
+                 "amplitude_max": config.noise_amplitude_max}
         local_x = local_x + tracking_noise(track_start, n, config.noise_lateral_m, rng, **shape)
         local_y = local_y + tracking_noise(track_start, n, config.noise_longitudinal_m, rng,
                                            **shape)
