@@ -55,6 +55,7 @@ stages:
       - download.sim.noise_correlation_s
       - download.sim.noise_jitter_m
       - download.sim.noise_amplitude_spread
+      - download.sim.noise_amplitude_max
       - download.sim.noise_moves_lanes
       - download.portal.base_url
       - download.portal.dataset
@@ -536,6 +537,7 @@ stages:
       - download.sim.noise_correlation_s
       - download.sim.noise_jitter_m
       - download.sim.noise_amplitude_spread
+      - download.sim.noise_amplitude_max
       - download.sim.noise_moves_lanes
       - download.portal.base_url
       - download.portal.dataset

@@ -192,8 +192,12 @@ def test_input_smoothing_builds_the_trajectory_windows_with_it(
                                  "--input-smoothing", "savgol", "--smoothing-window", "9"])
     assert result.exit_code == 0, result.output
     row = json.loads(result.stdout.splitlines()[-1])
-    assert row["p_LCL"] == pytest.approx(expected[0, 0], abs=1e-9)
-    assert row["p_LCR"] == pytest.approx(expected[0, 2], abs=1e-9)
+    # One window, as the command predicts it: a batch of another size may take another float32
+    # kernel (differences of ~1e-8 on some CPUs), which is not what this compares.
+    single = smoothed.predict_windows(built.features[:1], built.static[:1])
+    assert row["p_LCL"] == pytest.approx(single[0, 0], abs=1e-9)
+    assert row["p_LCR"] == pytest.approx(single[0, 2], abs=1e-9)
+    assert single[0] == pytest.approx(expected[0], abs=1e-6)
     refused = runner.invoke(app, ["predict", "--models", str(models), "--windows",
                                   str(windows), "--input-smoothing", "savgol"])
     assert refused.exit_code == 1

@@ -78,6 +78,9 @@ def test_event_summary_by_hand() -> None:
     assert summary["flagged"] == {"ttlc_ge_1s": 1.0, "ttlc_ge_2s": 1.0, "ttlc_ge_3s": 0.0}
     assert summary["median_lead_s"] == 0.2
     assert summary["median_lead_s_observed_ttlc_ge"] == {"1s": 0.6, "2s": 0.0, "3s": 0.0}
+    # Observed 0.5, 1.2, 3.0 s: a predictor right at every window leads by 1.2 s at the median.
+    assert summary["median_observed_s"] == 1.2
+    assert summary["median_observed_s"] >= summary["median_lead_s"]
     assert summary["mean_lead_s"] == pytest.approx(round(1.4 / 3, 4))
     assert summary["by_class"]["LCL"]["n_events"] == 1
     assert summary["by_class"]["LCL"]["median_lead_s"] == 0.2

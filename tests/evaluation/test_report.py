@@ -131,10 +131,17 @@ def test_imbalance_transfer_and_fidelity_sections() -> None:
                for line in lines)
     without = lines_of(transfer={key: part for key, part in transfer.items()
                                  if key != "noisy_smoothed"})
+    # Without the median observed span (transfer files before it) the sentence ends earlier.
     assert not any("input smoothed |" in line for line in without)
     assert ("Real lane-change events: 9 with windows (8 observed at TTLC ≥ 1s, 7 observed at "
             "TTLC ≥ 2s); the median lead among events observed at TTLC ≥ 1s: 2.400 s, 2s: – s."
-            in lines)
+            in without)
+    transfer["clean"]["events"]["median_observed_s"] = 2.9
+    spanned = lines_of(imbalance=imbalance, transfer=transfer, fidelity=fidelity)
+    assert ("Real lane-change events: 9 with windows (8 observed at TTLC ≥ 1s, 7 observed at "
+            "TTLC ≥ 2s); the median lead among events observed at TTLC ≥ 1s: 2.400 s, 2s: – s; "
+            "the median observed span, which no predictor's median lead can exceed: 2.900 s."
+            in spanned)
     assert ("| speed | 10 | 20 | 14.000 | 15.000 | 20.000 | 21.000 | 0.500 | 0.100 |" in lines)
     assert "Lane changes per vehicle: simulated 0.200, real 0.150." in lines
 

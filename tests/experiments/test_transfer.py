@@ -8,7 +8,12 @@ import pytest
 from laneintent.config import AddedNoiseConfig, EvaluateConfig
 from laneintent.data.labels import LCL, LCR, LK
 from laneintent.data.windows.io import WindowSet
-from laneintent.experiments.transfer import lk_false_alarm_rate, score_windows, with_added_noise
+from laneintent.experiments.transfer import (
+    headline,
+    lk_false_alarm_rate,
+    score_windows,
+    with_added_noise,
+)
 
 
 def test_lk_false_alarm_rate_by_hand() -> None:
@@ -70,4 +75,11 @@ def test_score_windows_sections_and_values() -> None:
     events = result["events"]
     assert events["n_events"] == 3
     assert events["median_lead_s"] == 0.4  # leads 0.3, 0.4, 0.4
+    # Each event observed from TTLC 0.4 s: no predictor's median lead could pass 0.4.
+    assert events["median_observed_s"] == 0.4
+    # The headline reads the 1 s threshold, which no event here is observed at.
+    figures = headline(score_windows(windows, proba, settings, (1.0,), seed=0,
+                                     purpose="transfer"))
+    assert figures["median_lead_s"] == figures["median_lead_ceiling_s"] == 0.4
+    assert figures["flagged_ttlc_ge_1s"] is None
     assert events["flagged"] == {"ttlc_ge_0.2s": 1.0}

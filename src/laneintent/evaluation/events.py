@@ -23,8 +23,9 @@ Per event (all LC windows sharing a vehicle and a lane-change frame):
 Summary (:func:`event_summary`): for each threshold ``τ`` the share of events, among those
 observed at TTLC ``>= τ``, whose ``first_flag_s >= τ`` ("flagged at TTLC >= τ"); the median
 ``lead_s`` over all events, and over the events observed at TTLC ``>= τ`` (a lead cannot exceed
-what was observed: on short real excerpts most events are seen for under a second); 95 %
-intervals resample vehicles (:func:`event_bootstrap`).
+what was observed: on short real excerpts most events are seen for under a second); the median
+``observed_s``, the ceiling of the median lead (a predictor right at every window would reach
+it, none can exceed it); 95 % intervals resample vehicles (:func:`event_bootstrap`).
 """
 
 from __future__ import annotations
@@ -168,6 +169,7 @@ def event_summary(outcomes: EventOutcomes,
         "median_lead_s_observed_ttlc_ge": {
             f"{t:g}s": _rounded(weighted_median(
                 outcomes.lead_s[outcomes.observed_s >= t - 1e-9])) for t in thresholds_s},
+        "median_observed_s": _rounded(weighted_median(outcomes.observed_s)),
         "mean_lead_s": _rounded(float(np.mean(outcomes.lead_s)) if len(outcomes)
                                 else float("nan")),
         "by_class": by_class,

@@ -202,8 +202,17 @@ def _transfer(transfer: Mapping[str, Any], evaluate: Mapping[str, Any] | None) -
               f"({', '.join(f'{n} observed at TTLC ≥ {t}' for t, n in observed.items())}); "
               "the median lead among events observed at TTLC ≥ "
               + ", ".join(f"{t}: {_f(v)} s" for t, v in
-                          events["median_lead_s_observed_ttlc_ge"].items()) + ".", ""]
+                          events["median_lead_s_observed_ttlc_ge"].items())
+              + _ceiling(events.get("median_observed_s")) + ".", ""]
     return lines
+
+
+def _ceiling(median_observed_s: float | None) -> str:
+    # Older transfer files lack it; the sentence then ends where it did.
+    if median_observed_s is None:
+        return ""
+    return ("; the median observed span, which no predictor's median lead can exceed: "
+            f"{_f(median_observed_s)} s")
 
 
 def _fidelity(fidelity: Mapping[str, Any]) -> list[str]:

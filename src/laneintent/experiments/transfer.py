@@ -137,4 +137,8 @@ def headline(result: dict) -> dict[str, object]:
         "lk_false_alarm_rate": result["lk_false_alarm_rate"]["value"],
         "flagged_ttlc_ge_1s": events["flagged"]["ttlc_ge_1s"],
         "median_lead_s": events["median_lead_s"],
+        # A lead cannot exceed what was observed: most real excerpts show a change for under a
+        # second, so the median over all events has a ceiling well below the 1.5 s.
+        "median_lead_observed_ge_2s_s": events["median_lead_s_observed_ttlc_ge"].get("2s"),
+        "median_lead_ceiling_s": events["median_observed_s"],
     }

@@ -26,6 +26,8 @@ REAL = {
     "adopted_f1": [0.6, 0.9, 1.2],               # >= 0.88, interval straddles: not shown
     "flagged_ttlc_ge_1s": [0.8, None, 0.9],      # one seed without a qualifying lane change
     "median_lead_s": [0.8, 0.9, 1.0],            # >= 1.5 s: misses
+    "median_lead_observed_ge_2s_s": [2.0, 2.2, 2.4],  # >= 1.5 s, above: meets
+    "median_lead_ceiling_s": [1.1, 1.1, 1.1],    # the same sample each seed: no spread, misses
     "accuracy_gap": [0.01, 0.02, 0.03],          # <= 0.05, whole interval below: meets
 }
 SIMULATED = [0.86, 0.87, 0.88]
@@ -35,7 +37,9 @@ def transfer_file(i: int) -> dict[str, Any]:
     """``metrics/transfer.json`` of seed index ``i``, trimmed to what the claims read (plus a
     ``real_noisy`` block with other numbers, which must not be read)."""
     real = {key: REAL[key][i] for key in ("balanced_accuracy", "adopted_f1", "lcr_recall",
-                                          "flagged_ttlc_ge_1s", "median_lead_s")}
+                                          "flagged_ttlc_ge_1s", "median_lead_s",
+                                          "median_lead_observed_ge_2s_s",
+                                          "median_lead_ceiling_s")}
     real.update({"lcl_recall": 0.98, "lk_false_alarm_rate": 0.128})
     noisy = {key: 0.123 for key in real}
     return {"sample": {"site": "us101"}, "summary": {
@@ -67,6 +71,8 @@ def test_extract_inputs_reads_the_summary_block_or_gives_none_without_the_file()
     road = claims.extract_inputs(claims.Run(label="r", seed=1, metrics=files)).real_road
     assert road == claims.RealRoad(balanced_accuracy=0.91, adopted_f1=0.9, lcr_recall=0.31,
                                    flagged_ttlc_ge_1s=None, median_lead_s=0.9,
+                                   median_lead_observed_ge_2s_s=2.2,
+                                   median_lead_ceiling_s=1.1,
                                    accuracy_gap=0.02, simulated_accuracy=0.87)
     assert claims.extract_inputs(claims.Run(label="r", seed=1,
                                             metrics=metric_files())).real_road is None
@@ -79,12 +85,16 @@ def test_real_road_means_intervals_and_verdicts_across_seeds() -> None:
     assert section["simulated_accuracy"] == SIMULATED
     measures = section["measures"]
     assert list(measures) == ["balanced_accuracy", "adopted_f1", "lcr_recall",
-                              "flagged_ttlc_ge_1s", "median_lead_s", "accuracy_gap"]
+                              "flagged_ttlc_ge_1s", "median_lead_s",
+                              "median_lead_observed_ge_2s_s", "median_lead_ceiling_s",
+                              "accuracy_gap"]
     expected = {
         "balanced_accuracy": (0.82, ">=", "meets"),
         "lcr_recall": (0.7, ">=", "misses"),
         "adopted_f1": (0.88, ">=", "not shown"),
         "median_lead_s": (1.5, ">=", "misses"),
+        "median_lead_observed_ge_2s_s": (1.5, ">=", "meets"),
+        "median_lead_ceiling_s": (1.5, ">=", "misses"),
         "accuracy_gap": (0.05, "<=", "meets"),
     }
     for key, (target, comparison, verdict) in expected.items():
@@ -154,6 +164,10 @@ def test_markdown_section_rows() -> None:
         "| [0.215, 1.485] | not shown |",
         "| median lead | ≥ 1.5 s | 0.80 s, 0.90 s, 1.00 s | 0.90 s | [0.65 s, 1.15 s] "
         "| misses |",
+        "| median lead, lane changes observed at TTLC ≥ 2 s | ≥ 1.5 s | 2.00 s, 2.20 s, 2.40 s "
+        "| 2.20 s | [1.70 s, 2.70 s] | meets |",
+        "| ceiling of the median lead | ≥ 1.5 s | 1.10 s, 1.10 s, 1.10 s | 1.10 s "
+        "| [1.10 s, 1.10 s] | misses |",
         "| simulated − real accuracy | ≤ 0.05 | 0.010, 0.020, 0.030 | 0.020 "
         "| [-0.005, 0.045] | meets |",
     ]
@@ -179,7 +193,8 @@ def test_targets_are_the_issue_9_figures() -> None:
     assert {t.key: (t.comparison, t.target) for t in claims.REAL_ROAD_TARGETS} == {
         "balanced_accuracy": (">=", 0.82), "adopted_f1": (">=", 0.88),
         "lcr_recall": (">=", 0.7), "flagged_ttlc_ge_1s": (">=", 0.7),
-        "median_lead_s": (">=", 1.5), "accuracy_gap": ("<=", 0.05)}
+        "median_lead_s": (">=", 1.5), "median_lead_observed_ge_2s_s": (">=", 1.5),
+        "median_lead_ceiling_s": (">=", 1.5), "accuracy_gap": ("<=", 0.05)}
     assert set(claims.REAL_ROAD_KEYS) == {t.key for t in claims.REAL_ROAD_TARGETS} | {
         "simulated_accuracy"}
 

@@ -32,6 +32,8 @@ REAL_ROAD_KEYS: Mapping[str, tuple[str, ...]] = {
     "lcr_recall": ("summary", "real", "lcr_recall"),
     "flagged_ttlc_ge_1s": ("summary", "real", "flagged_ttlc_ge_1s"),
     "median_lead_s": ("summary", "real", "median_lead_s"),
+    "median_lead_observed_ge_2s_s": ("summary", "real", "median_lead_observed_ge_2s_s"),
+    "median_lead_ceiling_s": ("summary", "real", "median_lead_ceiling_s"),
     "accuracy_gap": ("summary", "accuracy_gap"),
     "simulated_accuracy": ("summary", "simulated_accuracy"),
 }
@@ -40,7 +42,8 @@ REAL_ROAD_KEYS: Mapping[str, tuple[str, ...]] = {
 
 # The event measures are null when no lane change of the sample qualifies (no median of an
 # empty set): a valid file, the seed just has no value.
-_NULLABLE_REAL_ROAD = frozenset({"flagged_ttlc_ge_1s", "median_lead_s"})
+_NULLABLE_REAL_ROAD = frozenset({"flagged_ttlc_ge_1s", "median_lead_s",
+                                 "median_lead_observed_ge_2s_s", "median_lead_ceiling_s"})
 
 DIRECTIONS = ("us101_to_i80", "i80_to_us101")
 LC_CLASSES = ("LCL", "LCR")
@@ -104,8 +107,10 @@ class RealRoad:
     """A run's models scored on the real NGSIM US-101 sample (``metrics/transfer.json``).
 
     Fields are named as in the file's ``summary`` block (see :data:`REAL_ROAD_KEYS`);
-    ``accuracy_gap`` is ``simulated_accuracy`` minus ``balanced_accuracy``. The two event
-    measures are ``None`` when no lane change of the sample qualified.
+    ``accuracy_gap`` is ``simulated_accuracy`` minus ``balanced_accuracy``. The event
+    measures are ``None`` when no lane change of the sample qualified;
+    ``median_lead_ceiling_s`` is the median observed span, which no predictor's
+    ``median_lead_s`` can exceed.
     """
 
     balanced_accuracy: float
@@ -113,6 +118,8 @@ class RealRoad:
     lcr_recall: float
     flagged_ttlc_ge_1s: float | None
     median_lead_s: float | None
+    median_lead_observed_ge_2s_s: float | None
+    median_lead_ceiling_s: float | None
     accuracy_gap: float
     simulated_accuracy: float
 

@@ -199,6 +199,16 @@ REAL_ROAD_TARGETS: tuple[RealRoadTarget, ...] = (
                    _transfer_source("median_lead_s", "median over the real lane changes of "
                                     "the continuous lead, the TTLC from which the correct side "
                                     "stays predicted until the crossing")),
+    RealRoadTarget("median_lead_observed_ge_2s_s",
+                   "median lead, lane changes observed at TTLC ≥ 2 s", "s", AT_LEAST, 1.5,
+                   _transfer_source("median_lead_observed_ge_2s_s", "the median lead among "
+                                    "the real lane changes with a window at TTLC ≥ 2 s")),
+    RealRoadTarget("median_lead_ceiling_s", "ceiling of the median lead", "s", AT_LEAST, 1.5,
+                   _transfer_source("median_lead_ceiling_s", "median over the real lane "
+                                    "changes of the largest TTLC with a window: the median "
+                                    "lead of a predictor right at every window; misses = no "
+                                    "predictor can meet the median-lead target on this "
+                                    "sample")),
     RealRoadTarget("accuracy_gap", "simulated − real accuracy", "accuracy", AT_MOST, 0.05,
                    _transfer_source("accuracy_gap", "simulated test accuracy minus the real "
                                     "balanced accuracy")),
