@@ -37,7 +37,8 @@ download:
     # to 1.30x short of the real one (p50 1.00x), summed KS 7.65 -> 7.21, left per right US-101
     # 1.82 -> 1.56 (target 1.57), I-80 6.3 -> 5.6 (4.4); costs 0.19 -> 0.23 changes per vehicle on
     # US-101 (target 0.15-0.2) and lane-offset KS 0.05 -> 0.15. Real figures over seeds 0-2 the
-    # same within noise (metrics/claims.md against claims_lc_sigma_065.md). 1.0 doubles the offsets.
+    # same within noise (metrics/claims_unbounded_noise.md against claims_lc_sigma_065.md). 1.0
+    # doubles the offsets.
     lc_sigma: 0.8
     lc_speed_gain: 0.01       # SL2015 eagerness parameters (SUMO defaults give ~1 LC/vehicle)
     # Overtaking on the right as readily as on the left (US roads have no keep-right rule; SUMO's
