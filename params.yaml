@@ -71,10 +71,10 @@ download:
     noise_correlation_s: 1.5  # its correlation time: |v_y| noise std = noise_lateral_m / this
     noise_jitter_m: 0.0       # white frame-to-frame jitter on top (raw NGSIM-like: ~0.1)
     noise_amplitude_spread: 0.8  # log-normal spread of the per-vehicle noise amplitude (heavy tails)
-    # Bound on that per-vehicle factor (at most 4 x 0.22 = 0.88 m of lateral error). Unbounded, a
-    # rare track got metres of error and left the road: the download failed for 83 of 2000 seeds
-    # (benchmarks/noise_bound.py -> metrics/noise_bound.json; 0 with this bound, 5 with 8). It
-    # touches 0.6 % of the tracks, lowers the noise variance to 0.92 of noise_lateral_m**2
+    # Bound on that per-vehicle factor (a track's lateral error std at most 4 x 0.22 = 0.88 m).
+    # Unbounded, a rare track got metres of error and left the road: the download failed for 83
+    # of 2000 seeds (benchmarks/noise_bound.py -> metrics/noise_bound.json; 0 with this bound, 5
+    # with 8). It touches 0.6 % of the tracks, lowers the noise variance to 0.92 of noise_lateral_m**2
     # (laneintent.data.noise.amplitude_power) and leaves the fidelity measures as they were
     # (summed KS 7.206 against 7.208: metrics/fidelity_probe_amplitude_max.json).
     noise_amplitude_max: 4.0
