@@ -33,6 +33,7 @@ from laneintent.config import SimConfig, parse_section
 from laneintent.data.noise import amplitude_power, track_starts, tracking_noise
 from laneintent.data.schema import plausible_ranges
 from laneintent.data.sites import SITES, sim_geometry
+from laneintent.data.sources.sim_fcd import noise_shape
 
 app = typer.Typer(add_completion=False)
 
@@ -53,10 +54,7 @@ def lane_one_failures(sim: SimConfig, site: str, recordings: dict[str, dict], se
             length = max(2, round(figures["rows"] / figures["vehicles"]))
             starts = track_starts(np.repeat(np.arange(n_tracks), length))
             noise = tracking_noise(starts, n_tracks * length, sim.noise_lateral_m, rng,
-                                   correlation_s=sim.noise_correlation_s,
-                                   jitter_std=sim.noise_jitter_m,
-                                   amplitude_spread=sim.noise_amplitude_spread,
-                                   amplitude_max=amplitude_max)
+                                   **{**noise_shape(sim), "amplitude_max": amplitude_max})
             if noise.min() < -margin:
                 failed[index] = True
                 break

@@ -13,7 +13,7 @@ from laneintent.config import DownloadConfig, PreprocessConfig
 from laneintent.data.noise import noise_kernel, track_starts, tracking_noise
 from laneintent.data.schema import FEET
 from laneintent.data.sites import sim_geometry
-from laneintent.data.sources.sim_fcd import fcd_to_ngsim
+from laneintent.data.sources.sim_fcd import fcd_to_ngsim, noise_shape
 from laneintent.data.sources.sumo_network import vtype_id
 from laneintent.data.windows.features import build_windows
 from laneintent.data.windows.index import TrajectoryIndex
@@ -64,9 +64,7 @@ def _live_noise(config, n_tracks: int, rows: int, seed: int) -> np.ndarray:
 def _offline_noise(config, n_tracks: int, rows: int, seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     starts = track_starts(np.repeat(np.arange(n_tracks), rows))
-    shape = {"correlation_s": config.noise_correlation_s, "jitter_std": config.noise_jitter_m,
-             "amplitude_spread": config.noise_amplitude_spread,
-             "amplitude_max": config.noise_amplitude_max}
+    shape = noise_shape(config)
     x = tracking_noise(starts, n_tracks * rows, config.noise_lateral_m, rng, **shape)
     y = tracking_noise(starts, n_tracks * rows, config.noise_longitudinal_m, rng, **shape)
     return np.stack([x, y], axis=-1).reshape(n_tracks, rows, 2)

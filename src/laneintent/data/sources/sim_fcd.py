@@ -207,6 +207,15 @@ def _vehicle_ids(sumo_id: np.ndarray, frame: np.ndarray) -> np.ndarray:
     return new_id[inverse]
 
 
+def noise_shape(config: SimConfig) -> dict[str, float]:
+    """The :func:`~laneintent.data.noise.tracking_noise` keywords of ``config``'s tracking
+    noise (both axes; the standard deviation is per axis)."""
+    return {"correlation_s": config.noise_correlation_s,
+            "jitter_std": config.noise_jitter_m,
+            "amplitude_spread": config.noise_amplitude_spread,
+            "amplitude_max": config.noise_amplitude_max}
+
+
 def _tracked_positions(local_x: np.ndarray, local_y: np.ndarray, track_start: np.ndarray,
                        geometry: SiteGeometry, config: SimConfig,
                        noise_seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -220,10 +229,7 @@ def _tracked_positions(local_x: np.ndarray, local_y: np.ndarray, track_start: np
     true_x, true_y = local_x, local_y
     if config.tracking_noise and n:
         rng = np.random.default_rng(noise_seed)
-        shape = {"correlation_s": config.noise_correlation_s,
-                 "jitter_std": config.noise_jitter_m,
-                 "amplitude_spread": config.noise_amplitude_spread,
-                 "amplitude_max": config.noise_amplitude_max}
+        shape = noise_shape(config)
         local_x = local_x + tracking_noise(track_start, n, config.noise_lateral_m, rng, **shape)
         local_y = local_y + tracking_noise(track_start, n, config.noise_longitudinal_m, rng,
                                            **shape)
