@@ -3,7 +3,8 @@
 The real reference sample (``src/laneintent/data/reference/``, or ``transfer.sample``) is windowed
 with the ``preprocess`` settings, every LK window kept, all of it test data, and scored as
 ``evaluate`` scores its test set: balanced and on all windows, LK false alarms, lane-change
-events (flagged at TTLC >= 1/2/3 s, continuous lead) with intervals over vehicles — once as
+events (flagged at TTLC >= 1/2/3 s, continuous lead) with intervals over vehicles, and one
+row per event (``event_rows``: where the sample's errors sit) — once as
 recorded and once with raw-NGSIM-like tracking noise added (``transfer.added_noise``).
 
 Also writes ``metrics/fidelity.json``: the distributions the classifier reads, simulated

@@ -144,6 +144,13 @@ def test_imbalance_transfer_and_fidelity_sections() -> None:
             in spanned)
     assert ("| speed | 10 | 20 | 14.000 | 15.000 | 20.000 | 21.000 | 0.500 | 0.100 |" in lines)
     assert "Lane changes per vehicle: simulated 0.200, real 0.150." in lines
+    assert not any(line.startswith("| event | side |") for line in lines)
+    transfer["clean"]["event_rows"] = [
+        {"event": "us101/excerpt/7@120", "side": "LCR", "observed_s": 3.3,
+         "first_flag_s": 2.3, "lead_s": 2.2, "predicted": {"LCL": 10, "LK": 1, "LCR": 22}}]
+    listed = lines_of(transfer=transfer)
+    at = listed.index("| event | side | observed | first flag | lead | predicted LCL / LK / LCR |")
+    assert listed[at + 2] == "| us101/excerpt/7@120 | LCR | 3.3 s | 2.3 s | 2.2 s | 10 / 1 / 22 |"
 
 
 def test_figures_are_linked() -> None:

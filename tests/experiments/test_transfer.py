@@ -75,6 +75,12 @@ def test_score_windows_sections_and_values() -> None:
     events = result["events"]
     assert events["n_events"] == 3
     assert events["median_lead_s"] == 0.4  # leads 0.3, 0.4, 0.4
+    assert result["event_rows"][0] == {
+        "event": "a@110", "side": "LCL", "observed_s": 0.4, "first_flag_s": 0.3,
+        "lead_s": 0.3, "predicted": {"LCL": 3, "LK": 1, "LCR": 0}}
+    assert [(row["event"], row["side"], row["lead_s"], row["predicted"]["LCR"])
+            for row in result["event_rows"][1:]] == [("b@110", "LCL", 0.4, 0),
+                                                     ("c@110", "LCR", 0.4, 4)]
     # Each event observed from TTLC 0.4 s: no predictor's median lead could pass 0.4.
     assert events["median_observed_s"] == 0.4
     # The headline reads the 1 s threshold, which no event here is observed at.
@@ -82,4 +88,29 @@ def test_score_windows_sections_and_values() -> None:
                                      purpose="transfer"))
     assert figures["median_lead_s"] == figures["median_lead_ceiling_s"] == 0.4
     assert figures["flagged_ttlc_ge_1s"] is None
-    assert events["flagged"] == {"ttlc_ge_0.2s": 1.0}
+    # The headline's 1 s and 2 s are measured beside the asked 0.2 s (here unobserved: None).
+    assert events["flagged"] == {"ttlc_ge_0.2s": 1.0, "ttlc_ge_1s": None, "ttlc_ge_2s": None}
+
+
+def test_headline_thresholds_are_measured_when_not_asked_for() -> None:
+    # One LCL event observed from TTLC 2.5 s, predicted right from 2.2 s on; 4 LK windows.
+    ttlc = np.round(np.arange(25, 0, -1) * 0.1, 1)
+    labels = np.array([LCL] * 25 + [LK] * 4)
+    n = len(labels)
+    windows = WindowSet(np.zeros((n, 20, 36), np.float32), np.zeros((n, 7), np.float32),
+                        labels, np.concatenate([ttlc, np.full(4, 6.0)]),
+                        np.array(["a"] * 25 + ["d"] * 4), np.full(n, "us101"),
+                        np.concatenate([np.arange(100, 125), np.arange(4)]))
+    predicted = labels.copy()
+    predicted[:3] = LK  # TTLC 2.5, 2.4, 2.3
+    proba = np.full((1, n, 3), 0.1)
+    proba[0, np.arange(n), predicted] = 0.8
+    settings = EvaluateConfig(bootstrap_resamples=20)
+    result = score_windows(windows, proba, settings, (3.0,), seed=0, purpose="transfer")
+    figures = headline(result)
+    assert figures["flagged_ttlc_ge_1s"] == 1.0
+    assert figures["median_lead_s"] == figures["median_lead_observed_ge_2s_s"] == 2.2
+    assert figures["median_lead_ceiling_s"] == 2.5
+    # Observed only from 2.5 s: the asked 3 s share has no eligible event.
+    assert result["events"]["flagged"] == {"ttlc_ge_1s": 1.0, "ttlc_ge_2s": 1.0,
+                                           "ttlc_ge_3s": None}

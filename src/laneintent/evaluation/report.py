@@ -204,7 +204,24 @@ def _transfer(transfer: Mapping[str, Any], evaluate: Mapping[str, Any] | None) -
               + ", ".join(f"{t}: {_f(v)} s" for t, v in
                           events["median_lead_s_observed_ttlc_ge"].items())
               + _ceiling(events.get("median_observed_s")) + ".", ""]
-    return lines
+    return lines + _event_rows(transfer["clean"].get("event_rows"))
+
+
+def _event_rows(rows: list[Mapping[str, Any]] | None) -> list[str]:
+    """The real sample's lane changes one by one (older transfer files lack them)."""
+    if not rows:
+        return []
+    lines = ["The real lane changes one by one (as recorded): TTLC of the first window "
+             "(observed), of the first correct one (first flag), the lead, and how the "
+             "event's windows were predicted.", "",
+             "| event | side | observed | first flag | lead | predicted LCL / LK / LCR |",
+             "|---" * 6 + "|"]
+    for row in rows:
+        predicted = row["predicted"]
+        lines.append(f"| {row['event']} | {row['side']} | {row['observed_s']:.1f} s | "
+                     f"{row['first_flag_s']:.1f} s | {row['lead_s']:.1f} s | "
+                     f"{predicted['LCL']} / {predicted['LK']} / {predicted['LCR']} |")
+    return [*lines, ""]
 
 
 def _ceiling(median_observed_s: float | None) -> str:

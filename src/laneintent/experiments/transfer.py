@@ -20,11 +20,13 @@ import numpy as np
 import pyarrow as pa
 
 from laneintent.config import AddedNoiseConfig, EvaluateConfig, PreprocessConfig
+from laneintent.data.labels import CLASS_CODES, CLASS_NAMES
 from laneintent.data.noise import track_starts, tracking_noise
 from laneintent.data.sites import SiteGeometry
 from laneintent.data.split import rng_for
 from laneintent.data.windows.extract import extract_windows
 from laneintent.data.windows.io import WindowSet, window_set_from_tables
+from laneintent.evaluation.events import event_outcomes
 from laneintent.evaluation.metrics import LK, bootstrap_interval
 from laneintent.evaluation.summary import (
     bootstrap_summary,
@@ -34,6 +36,10 @@ from laneintent.evaluation.summary import (
     lane_change_event_measures,
 )
 from laneintent.experiments.ae_svm import balanced_test_index
+
+HEADLINE_THRESHOLDS_S = (1.0, 2.0)
+"""TTLCs that :func:`headline` reads (the issue's targets: flagged at TTLC >= 1 s, the lead of
+changes observed from 2 s on); :func:`score_windows` measures them whatever else is asked."""
 
 
 def with_added_noise(table: pa.Table, noise: AddedNoiseConfig, seed: int) -> pa.Table:
@@ -80,6 +86,31 @@ def lk_false_alarm_rate(y_true: np.ndarray, y_pred: np.ndarray,
     return float(np.sum(w[is_lk & (np.asarray(y_pred) != LK)]) / total) if total else 0.0
 
 
+def event_rows(windows: WindowSet, y_pred: np.ndarray) -> list[dict[str, object]]:
+    """One row per lane-change event of ``windows``: where a real sample's errors sit.
+
+    ``event`` (``vehicle@frame`` of the crossing), ``side``, ``observed_s``, ``first_flag_s``
+    and ``lead_s`` (:mod:`laneintent.evaluation.events`), and ``predicted``: how many of its
+    windows were predicted as each class (a wrong side is not the same miss as LK).
+    """
+    keys = windows.event_keys()
+    outcomes = event_outcomes(keys, windows.vehicles, windows.labels, y_pred, windows.ttlc)
+    is_lc = windows.labels != LK
+    rows = []
+    for i, event in enumerate(outcomes.event):
+        predicted = np.asarray(y_pred)[is_lc & (keys == event)]
+        rows.append({
+            "event": str(event),
+            "side": CLASS_NAMES[int(outcomes.label[i])],
+            "observed_s": round(float(outcomes.observed_s[i]), 4),
+            "first_flag_s": round(float(outcomes.first_flag_s[i]), 4),
+            "lead_s": round(float(outcomes.lead_s[i]), 4),
+            "predicted": {name: int(np.sum(predicted == code))
+                          for code, name in zip(CLASS_CODES, CLASS_NAMES, strict=True)},
+        })
+    return rows
+
+
 def score_windows(windows: WindowSet, member_proba: np.ndarray, settings: EvaluateConfig,
                   thresholds_s: tuple[float, ...], seed: int,
                   purpose: str) -> dict[str, object]:
@@ -94,7 +125,7 @@ def score_windows(windows: WindowSet, member_proba: np.ndarray, settings: Evalua
     settings
         The ``evaluate`` settings (critical TTLC, bins, bootstrap).
     thresholds_s
-        TTLCs of the event "flagged" shares.
+        TTLCs of the event "flagged" shares; :data:`HEADLINE_THRESHOLDS_S` are always added.
     seed, purpose
         ``base.seed`` and a name that seeds the balancing (as ``evaluate`` seeds its own).
     """
@@ -121,7 +152,10 @@ def score_windows(windows: WindowSet, member_proba: np.ndarray, settings: Evalua
             "calibration", "detection")},
         "all_windows": everything,
         "lk_false_alarm_rate": {"value": false_alarm, **alarm_interval},
-        "events": lane_change_event_measures(windows, y_pred, settings, thresholds_s, seed),
+        "events": lane_change_event_measures(
+            windows, y_pred, settings,
+            tuple(sorted(set(thresholds_s) | set(HEADLINE_THRESHOLDS_S))), seed),
+        "event_rows": event_rows(windows, y_pred),
     }
 
 
@@ -139,6 +173,6 @@ def headline(result: dict) -> dict[str, object]:
         "median_lead_s": events["median_lead_s"],
         # A lead cannot exceed what was observed: most real excerpts show a change for under a
         # second, so the median over all events has a ceiling well below the issue's 1.5 s.
-        "median_lead_observed_ge_2s_s": events["median_lead_s_observed_ttlc_ge"].get("2s"),
+        "median_lead_observed_ge_2s_s": events["median_lead_s_observed_ttlc_ge"]["2s"],
         "median_lead_ceiling_s": events["median_observed_s"],
     }
