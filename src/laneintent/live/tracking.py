@@ -35,7 +35,7 @@ from laneintent.data.noise import amplitude_factor, noise_kernel
 from laneintent.data.schema import FEET
 from laneintent.data.sites import SiteGeometry
 from laneintent.data.sources.ngsim_units import to_si
-from laneintent.data.sources.sim_fcd import vehicle_sizes, written_positions
+from laneintent.data.sources.sim_fcd import noise_shape, vehicle_sizes, written_positions
 from laneintent.live.slots import Slots
 
 
@@ -100,10 +100,12 @@ class CausalTrackingNoise:
     def __init__(self, config: SimConfig, rng: np.random.Generator) -> None:
         self.rng = rng
         self.std = np.array([config.noise_lateral_m, config.noise_longitudinal_m])
-        self.jitter_std = config.noise_jitter_m
-        self.amplitude_spread = config.noise_amplitude_spread
-        self.amplitude_max = config.noise_amplitude_max
-        self.kernel = noise_kernel(config.noise_correlation_s)
+        # The offline noise's keywords, so the two cannot read different settings.
+        shape = noise_shape(config)
+        self.jitter_std = shape["jitter_std"]
+        self.amplitude_spread = shape["amplitude_spread"]
+        self.amplitude_max = shape["amplitude_max"]
+        self.kernel = noise_kernel(shape["correlation_s"])
         self.span = len(self.kernel)
         self._white = np.zeros((0, 2, self.span))
         self._factor = np.zeros((0, 2))
