@@ -42,7 +42,16 @@ def transfer_file(i: int) -> dict[str, Any]:
                                           "median_lead_ceiling_s")}
     real.update({"lcl_recall": 0.98, "lk_false_alarm_rate": 0.128})
     noisy = {key: 0.123 for key in real}
-    return {"sample": {"site": "us101"}, "summary": {
+    accuracy = REAL["balanced_accuracy"][i]
+    # The sample's own intervals (vehicles resampled); seed index 1 has none for F1.
+    balanced = {"accuracy": {"low": accuracy - 0.1, "high": accuracy + 0.05, "level": 0.95}}
+    if i != 1:
+        balanced["adopted_f1"] = {"low": 0.5, "high": 0.99, "level": 0.95}
+    lead = REAL["median_lead_s"][i]
+    clean = {"balanced": {"bootstrap": balanced},
+             "events": {"bootstrap": {"median_lead_s": {"low": lead - 0.2, "high": lead + 0.3}},
+                        "n_observed_ttlc_ge": {"1s": 10, "2s": 4}}}
+    return {"sample": {"site": "us101"}, "clean": clean, "summary": {
         "accuracy_gap": REAL["accuracy_gap"][i], "real": real, "real_noisy": noisy,
         "simulated_accuracy": SIMULATED[i]}}
 
@@ -73,7 +82,15 @@ def test_extract_inputs_reads_the_summary_block_or_gives_none_without_the_file()
                                    flagged_ttlc_ge_1s=None, median_lead_s=0.9,
                                    median_lead_observed_ge_2s_s=2.2,
                                    median_lead_ceiling_s=1.1,
-                                   accuracy_gap=0.02, simulated_accuracy=0.87)
+                                   accuracy_gap=0.02, simulated_accuracy=0.87,
+                                   sample_intervals=road.sample_intervals)
+    # No F1 interval in this file, no flagged share (so no binomial interval); the gap's
+    # interval is the simulated accuracy minus the real one's.
+    expected = {"balanced_accuracy": (0.81, 0.96), "median_lead_s": (0.7, 1.2),
+                "accuracy_gap": (0.87 - 0.96, 0.87 - 0.81)}
+    assert set(road.sample_intervals) == set(expected)
+    for key, interval in expected.items():
+        assert road.sample_intervals[key] == pytest.approx(interval), key
     assert claims.extract_inputs(claims.Run(label="r", seed=1,
                                             metrics=metric_files())).real_road is None
 
@@ -124,6 +141,47 @@ def test_real_road_means_intervals_and_verdicts_across_seeds() -> None:
     json.dumps(doc, allow_nan=False)
 
 
+def test_sample_intervals_binomial_for_the_flagged_share_and_absent_from_a_summary() -> None:
+    files = metric_files()
+    files["transfer"] = transfer_file(0)
+    files["transfer"]["summary"]["real"]["flagged_ttlc_ge_1s"] = 0.8333  # 5 of 6, rounded
+    files["transfer"]["clean"]["events"]["n_observed_ttlc_ge"]["1s"] = 6
+    road = claims.extract_inputs(claims.Run(label="r", seed=0, metrics=files)).real_road
+    # Clopper-Pearson, 5 of 6 at 95 %: [0.3588, 0.9958] (tables of the exact interval).
+    assert road.sample_intervals["flagged_ttlc_ge_1s"] == pytest.approx((0.35877, 0.99579),
+                                                                        abs=1e-5)
+    assert road.sample_intervals["adopted_f1"] == (0.5, 0.99)
+    assert claims.clopper_pearson(6, 6) == pytest.approx((0.54074, 1.0), abs=1e-5)
+    assert claims.clopper_pearson(0, 6) == pytest.approx((0.0, 0.45926), abs=1e-5)
+    assert claims.clopper_pearson(0, 0) is None
+    with pytest.raises(ValueError, match="successes"):
+        claims.clopper_pearson(7, 6)
+    # What dvc exp show keeps of a run not read from Git: the summary, no interval.
+    files["transfer"] = {"summary": files["transfer"]["summary"]}
+    bare = claims.extract_inputs(claims.Run(label="r", seed=0, metrics=files)).real_road
+    assert bare.sample_intervals == {}
+
+
+def test_verdict_with_the_sample_needs_both_intervals_on_one_side() -> None:
+    measures = claims.compute_claims(claims.select_runs(runs()))["real_road"]["measures"]
+    accuracy = measures["balanced_accuracy"]
+    # Per seed [v - 0.1, v + 0.05]: medians 0.81 and 0.96; the seeds alone meet 0.82, the
+    # sample's interval reaches below it.
+    assert (accuracy["sample_low"], accuracy["sample_high"]) == pytest.approx((0.81, 0.96))
+    assert (accuracy["verdict"], accuracy["verdict_with_sample"]) == ("meets", "not shown")
+    lead = measures["median_lead_s"]  # [0.7, 1.2] and [0.65, 1.15]: both below 1.5 s
+    assert (lead["sample_low"], lead["sample_high"]) == pytest.approx((0.7, 1.2))
+    assert lead["verdict_with_sample"] == "misses"
+    gap = measures["accuracy_gap"]  # 0.87 - [0.81, 0.96] at the median seed
+    assert (gap["sample_low"], gap["sample_high"]) == pytest.approx((-0.09, 0.06))
+    assert (gap["verdict"], gap["verdict_with_sample"]) == ("meets", "not shown")
+    # A seed without an interval (F1 of seed 1, the flagged share of seed 1), or a measure
+    # that never has one (LCR recall): no sample interval, no verdict with it.
+    for key in ("adopted_f1", "flagged_ttlc_ge_1s", "lcr_recall", "median_lead_ceiling_s"):
+        assert (measures[key]["sample_low"], measures[key]["verdict_with_sample"]) == (
+            None, None), key
+
+
 def test_the_claims_are_unchanged_by_the_transfer_files() -> None:
     with_road = claims.compute_claims(claims.select_runs(runs()))
     without = claims.compute_claims(claims.select_runs(runs((False, False, False))))
@@ -153,23 +211,25 @@ def test_markdown_section_rows() -> None:
     assert header in lines
     start = lines.index(header)
     assert lines.index("## What each claim measures") < start  # after the claims
-    assert "| measure | target | per-seed values | mean | 95 % CI | verdict |" in lines
+    assert ("| measure | target | per-seed values | mean | 95 % CI | verdict | sample 95 % "
+            "| with the sample |") in lines
     rows = [line for line in lines[start:] if line.startswith("| ") and "---" not in line]
     assert rows[1:] == [
         "| real balanced accuracy | ≥ 0.82 | 0.900, 0.910, 0.920 | 0.910 | [0.885, 0.935] "
-        "| meets |",
-        "| adopted F1 | ≥ 0.88 | 0.600, 0.900, 1.200 | 0.900 | [0.155, 1.645] | not shown |",
-        "| LCR recall | ≥ 0.7 | 0.300, 0.310, 0.320 | 0.310 | [0.285, 0.335] | misses |",
+        "| meets | [0.810, 0.960] | not shown |",
+        "| adopted F1 | ≥ 0.88 | 0.600, 0.900, 1.200 | 0.900 | [0.155, 1.645] | not shown "
+        "| – | – |",
+        "| LCR recall | ≥ 0.7 | 0.300, 0.310, 0.320 | 0.310 | [0.285, 0.335] | misses | – | – |",
         "| lane changes flagged at TTLC ≥ 1 s | ≥ 0.7 | 0.800, –, 0.900 | 0.850 "
-        "| [0.215, 1.485] | not shown |",
+        "| [0.215, 1.485] | not shown | – | – |",
         "| median lead | ≥ 1.5 s | 0.80 s, 0.90 s, 1.00 s | 0.90 s | [0.65 s, 1.15 s] "
-        "| misses |",
+        "| misses | [0.70 s, 1.20 s] | misses |",
         "| median lead, lane changes observed at TTLC ≥ 2 s | ≥ 1.5 s | 2.00 s, 2.20 s, 2.40 s "
-        "| 2.20 s | [1.70 s, 2.70 s] | meets |",
+        "| 2.20 s | [1.70 s, 2.70 s] | meets | – | – |",
         "| ceiling of the median lead | ≥ 1.5 s | 1.10 s, 1.10 s, 1.10 s | 1.10 s "
-        "| [1.10 s, 1.10 s] | misses |",
+        "| [1.10 s, 1.10 s] | misses | – | – |",
         "| simulated − real accuracy | ≤ 0.05 | 0.010, 0.020, 0.030 | 0.020 "
-        "| [-0.005, 0.045] | meets |",
+        "| [-0.005, 0.045] | meets | [-0.090, 0.060] | not shown |",
     ]
     assert "Simulated test accuracy per seed: 0.860, 0.870, 0.880." in lines
     assert any(line.startswith("- **lane changes flagged at TTLC ≥ 1 s** — metrics/transfer.json"

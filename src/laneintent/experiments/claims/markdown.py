@@ -40,9 +40,15 @@ def _real_road_lines(section: Mapping[str, Any], level: int) -> list[str]:
         f"Each value is one seed's figure on the real NGSIM US-101 sample; the interval is the "
         f"{level} % t interval of the mean across seeds. **meets**: the interval lies on the "
         "target's side; **misses**: entirely on the other side; **not shown**: it contains the "
-        "target (or one seed).", "",
-        f"| measure | target | per-seed values | mean | {level} % CI | verdict |",
-        "|---|---|---|---|---|---|",
+        "target (or one seed). The seeds vary the model on one fixed sample; *sample "
+        f"{level} %* is the sample's own uncertainty: the {level} % interval of a seed's figure "
+        "with the real vehicles resampled (the flagged share: the exact binomial interval over "
+        "its lane changes, which does not collapse when all are flagged; the gap: from the "
+        "real accuracy's), median over seeds. *with the sample*: the verdict on both "
+        "intervals together, meets or misses only when both lie on the same side.", "",
+        f"| measure | target | per-seed values | mean | {level} % CI | verdict "
+        f"| sample {level} % | with the sample |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     measures = section["measures"]
     keys = [spec.key for spec in REAL_ROAD_TARGETS if spec.key in measures]
@@ -54,8 +60,12 @@ def _real_road_lines(section: Mapping[str, Any], level: int) -> list[str]:
         values = ", ".join(_fmt_level(v, unit) for v in entry["values"])
         ci = ("–" if entry["ci_low"] is None
               else f"[{_fmt_level(entry['ci_low'], unit)}, {_fmt_level(entry['ci_high'], unit)}]")
+        sample = ("–" if entry.get("sample_low") is None else
+                  f"[{_fmt_level(entry['sample_low'], unit)}, "
+                  f"{_fmt_level(entry['sample_high'], unit)}]")
         lines.append(f"| {entry['title']} | {target} | {values} | "
-                     f"{_fmt_level(entry['mean'], unit)} | {ci} | {entry['verdict']} |")
+                     f"{_fmt_level(entry['mean'], unit)} | {ci} | {entry['verdict']} | "
+                     f"{sample} | {entry.get('verdict_with_sample') or '–'} |")
     simulated = ", ".join(_fmt_level(v, "accuracy") for v in section["simulated_accuracy"])
     lines += ["", f"Simulated test accuracy per seed: {simulated}.", ""]
     for key in keys:

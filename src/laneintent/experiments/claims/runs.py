@@ -16,6 +16,7 @@ from datetime import datetime
 from typing import Any
 
 from laneintent.errors import DataError
+from laneintent.experiments.claims.stats import clopper_pearson
 
 CLAIM_FILES = ("evaluate", "imbalance", "generalize")
 """Metric files a run needs, by short name (``metrics/<name>.json`` in the pipeline)."""
@@ -39,6 +40,19 @@ REAL_ROAD_KEYS: Mapping[str, tuple[str, ...]] = {
 }
 """Where in ``metrics/transfer.json`` each :class:`RealRoad` field is (the transfer stage's
 ``summary`` block: scalars only, so ``dvc exp show`` holds them too)."""
+
+SAMPLE_INTERVAL_KEYS: Mapping[str, tuple[str, ...]] = {
+    "balanced_accuracy": ("clean", "balanced", "bootstrap", "accuracy"),
+    "adopted_f1": ("clean", "balanced", "bootstrap", "adopted_f1"),
+    "median_lead_s": ("clean", "events", "bootstrap", "median_lead_s"),
+}
+"""Where ``metrics/transfer.json`` holds the interval of a :class:`RealRoad` figure over the
+real sample itself (``{"low", "high"}``, vehicles resampled). The flagged share's comes from
+its event count (:func:`~laneintent.experiments.claims.stats.clopper_pearson`), the accuracy
+gap's from the balanced accuracy's."""
+
+FLAGGED_OBSERVED_KEYS = ("clean", "events", "n_observed_ttlc_ge", "1s")
+"""The number of real lane changes observed at TTLC >= 1 s: the trials of the flagged share."""
 
 # The event measures are null when no lane change of the sample qualifies (no median of an
 # empty set): a valid file, the seed just has no value.
@@ -110,7 +124,9 @@ class RealRoad:
     ``accuracy_gap`` is ``simulated_accuracy`` minus ``balanced_accuracy``. The event
     measures are ``None`` when no lane change of the sample qualified;
     ``median_lead_ceiling_s`` is the median observed span, which no predictor's
-    ``median_lead_s`` can exceed.
+    ``median_lead_s`` can exceed. ``sample_intervals``: per field, the 95 % interval of this
+    run's figure over the real sample (:data:`SAMPLE_INTERVAL_KEYS`), for the fields the file
+    has one for.
     """
 
     balanced_accuracy: float
@@ -122,6 +138,7 @@ class RealRoad:
     median_lead_ceiling_s: float | None
     accuracy_gap: float
     simulated_accuracy: float
+    sample_intervals: Mapping[str, tuple[float, float]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -241,7 +258,43 @@ def _real_road(run: Run) -> RealRoad | None:
     for field_name, keys in REAL_ROAD_KEYS.items():
         values[field_name] = _as_number(_at(transfer, keys, where), _trail(keys), where,
                                         allow_none=field_name in _NULLABLE_REAL_ROAD)
-    return RealRoad(**values)
+    return RealRoad(**values, sample_intervals=_sample_intervals(transfer, values, where))
+
+
+def _optional(obj: Any, keys: Sequence[str]) -> Any:
+    for key in keys:
+        if not isinstance(obj, Mapping) or key not in obj:
+            return None
+        obj = obj[key]
+    return obj
+
+
+def _sample_intervals(transfer: Mapping[str, Any], values: Mapping[str, float | None],
+                      where: str) -> dict[str, tuple[float, float]]:
+    """The intervals over the real sample that ``transfer`` holds (older files hold fewer; a
+    summary-only file, as ``dvc exp show`` gives it for a run not read from Git, none)."""
+    intervals = {}
+    for field_name, keys in SAMPLE_INTERVAL_KEYS.items():
+        interval = _optional(transfer, keys)
+        if interval is None:
+            continue
+        low, high = (_as_number(_at(interval, [end], where), _trail([*keys, end]), where,
+                                allow_none=True) for end in ("low", "high"))
+        if low is not None and high is not None:
+            intervals[field_name] = (low, high)
+    observed = _optional(transfer, FLAGGED_OBSERVED_KEYS)
+    share = values["flagged_ttlc_ge_1s"]
+    if observed is not None and share is not None:
+        trials = int(_number(transfer, FLAGGED_OBSERVED_KEYS, where))
+        interval = clopper_pearson(round(share * trials), trials)
+        if interval is not None:
+            intervals["flagged_ttlc_ge_1s"] = interval
+    if "balanced_accuracy" in intervals:
+        low, high = intervals["balanced_accuracy"]
+        simulated = values["simulated_accuracy"]
+        assert simulated is not None
+        intervals["accuracy_gap"] = (simulated - high, simulated - low)
+    return intervals
 
 
 def extract_inputs(run: Run) -> RunInputs:

@@ -253,6 +253,8 @@ def _real_road_entry(spec: RealRoadTarget, seeds: list[int],
                              "source": spec.source}
     entry["verdict"] = target_verdict(entry["ci_low"], entry["ci_high"], spec.target,
                                       spec.comparison)
+    entry.update(_with_sample(entry, [x.real_road.sample_intervals.get(spec.key)
+                                      for x in inputs], spec))
     missing = [s for s, v in zip(seeds, values, strict=True) if v is None]
     notes = []
     if missing:
@@ -264,13 +266,31 @@ def _real_road_entry(spec: RealRoadTarget, seeds: list[int],
     return entry
 
 
+def _with_sample(entry: Mapping[str, Any], intervals: list[tuple[float, float] | None],
+                 spec: RealRoadTarget) -> dict[str, Any]:
+    """The interval over the real sample (median over seeds of each seed's ends; ``None``
+    unless every seed has one) and the verdict on it and the seeds' interval together: meets
+    or misses only when both lie on the same side of the target."""
+    if not intervals or any(interval is None for interval in intervals):
+        return {"sample_low": None, "sample_high": None, "verdict_with_sample": None}
+    low = float(np.median([interval[0] for interval in intervals]))
+    high = float(np.median([interval[1] for interval in intervals]))
+    both = NOT_SHOWN
+    if entry["ci_low"] is not None:
+        both = target_verdict(min(low, entry["ci_low"]), max(high, entry["ci_high"]),
+                              spec.target, spec.comparison)
+    return {"sample_low": low, "sample_high": high, "verdict_with_sample": both}
+
+
 def real_road_section(selection: Selection) -> tuple[dict[str, Any] | None, str | None]:
     """``(document["real_road"], None)``, or ``(None, note)`` when a seed has no transfer file.
 
     The section holds ``seeds``, ``level``, ``source``, ``simulated_accuracy`` (per seed) and
     ``measures``: per :data:`REAL_ROAD_TARGETS` key ``values``, ``mean``, ``ci_low``,
     ``ci_high``, ``target``, ``comparison``, ``verdict`` (``meets`` / ``misses`` /
-    ``not shown``), with ``title``, ``unit``, ``source`` and ``note``.
+    ``not shown``), ``sample_low`` / ``sample_high`` (the real sample's own interval, see
+    :func:`_with_sample`) and ``verdict_with_sample``, with ``title``, ``unit``, ``source`` and
+    ``note``.
     """
     seeds, inputs = selection.seeds, selection.inputs
     lacking = [s for s, x in zip(seeds, inputs, strict=True) if x.real_road is None]
