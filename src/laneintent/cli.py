@@ -147,8 +147,10 @@ def claims(
     Reads every finished DVC experiment (run a grid with `dvc exp run --queue -S
     'base.seed=0,1,2,3,4'` and `dvc queue start`), or the run directories of
     --metrics-dir; keeps the newest complete run of each seed. When every kept run has
-    metrics/transfer.json, the real-road targets are judged across seeds as well. With a
-    grid over more than seeds, --where picks one configuration's runs.
+    metrics/transfer.json, the real-road targets are judged across seeds as well, and beside
+    the seeds' interval with the real sample's own (vehicles resampled). With a grid over
+    more than seeds, --where picks one configuration's runs; `dvc exp show --json -n N >
+    f.json` and --exp-json f.json take the experiments of the last N commits.
     """
     from laneintent.artifacts import write_json, write_text
     from laneintent.experiments import claims as paper_claims
