@@ -75,6 +75,12 @@ def test_score_windows_sections_and_values() -> None:
     events = result["events"]
     assert events["n_events"] == 3
     assert events["median_lead_s"] == 0.4  # leads 0.3, 0.4, 0.4
+    # Recall intervals resample the vehicles with windows of the class: LCL from a (3 of 4
+    # right) and b (4 of 4) gives 0.75 (a, a), 0.875 or 1 (b, b); LCR only from c, all right.
+    boot = result["balanced"]["bootstrap"]
+    assert (boot["recall_LCL"]["low"], boot["recall_LCL"]["high"]) == (0.75, 1.0)
+    assert (boot["recall_LCR"]["low"], boot["recall_LCR"]["high"]) == (1.0, 1.0)
+    assert set(boot) == {"accuracy", "adopted_f1", "recall_LCL", "recall_LCR"}
     assert result["event_rows"][0] == {
         "event": "a@110", "side": "LCL", "observed_s": 0.4, "first_flag_s": 0.3,
         "lead_s": 0.3, "predicted": {"LCL": 3, "LK": 1, "LCR": 0}}

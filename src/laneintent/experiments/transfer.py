@@ -20,7 +20,7 @@ import numpy as np
 import pyarrow as pa
 
 from laneintent.config import AddedNoiseConfig, EvaluateConfig, PreprocessConfig
-from laneintent.data.labels import CLASS_CODES, CLASS_NAMES
+from laneintent.data.labels import CLASS_CODES, CLASS_NAMES, LCL, LCR
 from laneintent.data.noise import track_starts, tracking_noise
 from laneintent.data.sites import SiteGeometry
 from laneintent.data.split import rng_for
@@ -111,6 +111,24 @@ def event_rows(windows: WindowSet, y_pred: np.ndarray) -> list[dict[str, object]
     return rows
 
 
+def recall_intervals(y_true: np.ndarray, y_pred: np.ndarray, groups: np.ndarray,
+                     settings: EvaluateConfig, seed: int) -> dict[str, dict[str, float]]:
+    """``recall_LCL`` / ``recall_LCR``: intervals of each lane-change class's recall, resampling
+    the vehicles that have windows of that class (so every resample has some; a class without
+    windows has no entry)."""
+    intervals = {}
+    for offset, (code, name) in enumerate(((LCL, "LCL"), (LCR, "LCR"))):
+        mine = np.asarray(y_true) == code
+        if not mine.any():
+            continue
+        hits = (np.asarray(y_pred)[mine] == code).astype(float)
+        intervals[f"recall_{name}"] = bootstrap_interval(
+            lambda w, h=hits: float(np.sum(w * h) / np.sum(w)), np.asarray(groups)[mine],
+            n_resamples=settings.bootstrap_resamples, level=settings.bootstrap_level,
+            seed=seed + 5 + offset)
+    return intervals
+
+
 def score_windows(windows: WindowSet, member_proba: np.ndarray, settings: EvaluateConfig,
                   thresholds_s: tuple[float, ...], seed: int,
                   purpose: str) -> dict[str, object]:
@@ -139,6 +157,9 @@ def score_windows(windows: WindowSet, member_proba: np.ndarray, settings: Evalua
     everything = classification_summary(y_true, full, windows.ttlc, settings)
     everything["bootstrap"] = bootstrap_summary(y_true, full, windows.ttlc, windows.vehicles,
                                                 settings, seed)
+    balanced_bootstrap = {**balanced["bootstrap"], **recall_intervals(
+        y_true[balanced_index], y_pred[balanced_index], windows.vehicles[balanced_index],
+        settings, seed)}
     false_alarm = lk_false_alarm_rate(y_true, y_pred)
     alarm_interval = bootstrap_interval(lambda w: lk_false_alarm_rate(y_true, y_pred, w),
                                         windows.vehicles, n_resamples=settings.bootstrap_resamples,
@@ -147,9 +168,9 @@ def score_windows(windows: WindowSet, member_proba: np.ndarray, settings: Evalua
         "n_windows": int(len(windows)),
         "n_vehicles": int(len(np.unique(windows.vehicles))),
         "class_counts": windows.class_counts(),
-        "balanced": {key: balanced[key] for key in (
-            "n_windows", "class_counts", "multiclass", "adopted", "confusion", "bootstrap",
-            "calibration", "detection")},
+        "balanced": {**{key: balanced[key] for key in (
+            "n_windows", "class_counts", "multiclass", "adopted", "confusion", "calibration",
+            "detection")}, "bootstrap": balanced_bootstrap},
         "all_windows": everything,
         "lk_false_alarm_rate": {"value": false_alarm, **alarm_interval},
         "events": lane_change_event_measures(

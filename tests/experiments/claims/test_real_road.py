@@ -44,7 +44,9 @@ def transfer_file(i: int) -> dict[str, Any]:
     noisy = {key: 0.123 for key in real}
     accuracy = REAL["balanced_accuracy"][i]
     # The sample's own intervals (vehicles resampled); seed index 1 has none for F1.
-    balanced = {"accuracy": {"low": accuracy - 0.1, "high": accuracy + 0.05, "level": 0.95}}
+    recall = REAL["lcr_recall"][i]
+    balanced = {"accuracy": {"low": accuracy - 0.1, "high": accuracy + 0.05, "level": 0.95},
+                "recall_LCR": {"low": recall - 0.05, "high": recall + 0.45, "level": 0.95}}
     if i != 1:
         balanced["adopted_f1"] = {"low": 0.5, "high": 0.99, "level": 0.95}
     lead = REAL["median_lead_s"][i]
@@ -87,6 +89,7 @@ def test_extract_inputs_reads_the_summary_block_or_gives_none_without_the_file()
     # No F1 interval in this file, no flagged share (so no binomial interval); the gap's
     # interval is the simulated accuracy minus the real one's.
     expected = {"balanced_accuracy": (0.81, 0.96), "median_lead_s": (0.7, 1.2),
+                "lcr_recall": (0.26, 0.76),
                 "accuracy_gap": (0.87 - 0.96, 0.87 - 0.81)}
     assert set(road.sample_intervals) == set(expected)
     for key, interval in expected.items():
@@ -175,9 +178,11 @@ def test_verdict_with_the_sample_needs_both_intervals_on_one_side() -> None:
     gap = measures["accuracy_gap"]  # 0.87 - [0.81, 0.96] at the median seed
     assert (gap["sample_low"], gap["sample_high"]) == pytest.approx((-0.09, 0.06))
     assert (gap["verdict"], gap["verdict_with_sample"]) == ("meets", "not shown")
+    recall = measures["lcr_recall"]  # the seeds miss 0.7, the sample's [0.26, 0.76] reaches it
+    assert (recall["verdict"], recall["verdict_with_sample"]) == ("misses", "not shown")
     # A seed without an interval (F1 of seed 1, the flagged share of seed 1), or a measure
-    # that never has one (LCR recall): no sample interval, no verdict with it.
-    for key in ("adopted_f1", "flagged_ttlc_ge_1s", "lcr_recall", "median_lead_ceiling_s"):
+    # that never has one (the ceiling): no sample interval, no verdict with it.
+    for key in ("adopted_f1", "flagged_ttlc_ge_1s", "median_lead_ceiling_s"):
         assert (measures[key]["sample_low"], measures[key]["verdict_with_sample"]) == (
             None, None), key
 
@@ -219,7 +224,8 @@ def test_markdown_section_rows() -> None:
         "| meets | [0.810, 0.960] | not shown |",
         "| adopted F1 | ≥ 0.88 | 0.600, 0.900, 1.200 | 0.900 | [0.155, 1.645] | not shown "
         "| – | – |",
-        "| LCR recall | ≥ 0.7 | 0.300, 0.310, 0.320 | 0.310 | [0.285, 0.335] | misses | – | – |",
+        "| LCR recall | ≥ 0.7 | 0.300, 0.310, 0.320 | 0.310 | [0.285, 0.335] | misses "
+        "| [0.260, 0.760] | not shown |",
         "| lane changes flagged at TTLC ≥ 1 s | ≥ 0.7 | 0.800, –, 0.900 | 0.850 "
         "| [0.215, 1.485] | not shown | – | – |",
         "| median lead | ≥ 1.5 s | 0.80 s, 0.90 s, 1.00 s | 0.90 s | [0.65 s, 1.15 s] "

@@ -44,6 +44,7 @@ REAL_ROAD_KEYS: Mapping[str, tuple[str, ...]] = {
 SAMPLE_INTERVAL_KEYS: Mapping[str, tuple[str, ...]] = {
     "balanced_accuracy": ("clean", "balanced", "bootstrap", "accuracy"),
     "adopted_f1": ("clean", "balanced", "bootstrap", "adopted_f1"),
+    "lcr_recall": ("clean", "balanced", "bootstrap", "recall_LCR"),
     "median_lead_s": ("clean", "events", "bootstrap", "median_lead_s"),
 }
 """Where ``metrics/transfer.json`` holds the interval of a :class:`RealRoad` figure over the
