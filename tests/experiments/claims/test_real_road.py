@@ -159,6 +159,11 @@ def test_sample_intervals_binomial_for_the_flagged_share_and_absent_from_a_summa
     assert claims.clopper_pearson(0, 0) is None
     with pytest.raises(ValueError, match="successes"):
         claims.clopper_pearson(7, 6)
+    broken = copy.deepcopy(files)
+    broken["transfer"]["clean"]["balanced"]["bootstrap"]["accuracy"]["low"] = "0.8"
+    with pytest.raises(claims.ClaimInputError,
+                       match=r"clean\.balanced\.bootstrap\.accuracy\.low.*'0\.8'"):
+        claims.extract_inputs(claims.Run(label="r", seed=0, metrics=broken))
     # What dvc exp show keeps of a run not read from Git: the summary, no interval.
     files["transfer"] = {"summary": files["transfer"]["summary"]}
     bare = claims.extract_inputs(claims.Run(label="r", seed=0, metrics=files)).real_road
