@@ -92,6 +92,9 @@ def test_claims_refuses_two_sources(tmp_path: Path) -> None:
     result = invoke("claims", "--exp-json", tmp_path / "a.json", "--metrics-dir", tmp_path)
     assert result.exit_code == 1
     assert error_line(result) == "error: give at most one of --exp-json or --metrics-dir"
+    result = invoke("claims", "--commits", "2", "--exp-json", tmp_path / "a.json")
+    assert result.exit_code == 1
+    assert error_line(result).startswith("error: --commits reads DVC here: not with --exp-json")
     result = invoke("claims", "--metrics-dir", tmp_path / "none")
     assert result.exit_code == 1
     assert error_line(result) == f"error: {tmp_path / 'none'}: not a directory"

@@ -140,3 +140,20 @@ def test_experiment_changes_evaluate_metrics(repo: Path) -> None:
     assert evaluate["n_members"] == {"old": 2, "new": 3, "diff": 1}
     # stages upstream of the ensemble were not rerun
     assert "metrics/download.json" not in changes
+
+
+def test_claims_reach_experiments_of_earlier_commits(repo: Path) -> None:
+    # The claims need 5-member ensembles, which only this experiment has; after the commit
+    # DVC lists it under HEAD~1, so by default the claims see no complete run.
+    _run([sys.executable, "-m", "dvc", "exp", "run", "--temp", "-S", "mcbe.n_estimators=5",
+          "-S", "generalize.n_estimators=5"], repo)
+    _run(["git", "commit", "-q", "--allow-empty", "-m", "later"], repo)
+    claims = [sys.executable, "-c", "from laneintent.cli import app; app()", "claims",
+              "--out-json", str(repo / "claims.json"), "--out-md", str(repo / "claims.md")]
+    head_only = subprocess.run(claims, cwd=repo, capture_output=True, text=True)
+    assert head_only.returncode == 1
+    assert "error: no complete run among 2" in head_only.stderr
+    assert not (repo / "claims.json").exists()
+    _run([*claims, "--commits", "2"], repo)
+    document = json.loads((repo / "claims.json").read_text())
+    assert document["n_seeds"] == 1 and document["runs"][0].startswith("experiment '")

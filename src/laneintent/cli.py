@@ -141,6 +141,9 @@ def claims(
     where: list[str] = typer.Option(
         [], "--where", help="Keep only runs whose params.yaml has KEY=VALUE (dotted key, "
         "repeatable), e.g. --where mcbe.encoder_placement=per_learner."),
+    commits: int | None = typer.Option(
+        None, "--commits", min=1, help="Read the experiments of the last N commits (`dvc exp "
+        "show -n N`; default: those of HEAD only), e.g. a grid queued before a commit."),
 ) -> None:
     """The paper's claims across seeds: per-seed values, mean, 95 % t interval and verdict.
 
@@ -149,8 +152,8 @@ def claims(
     --metrics-dir; keeps the newest complete run of each seed. When every kept run has
     metrics/transfer.json, the real-road targets are judged across seeds as well, and beside
     the seeds' interval with the real sample's own (vehicles resampled). With a grid over
-    more than seeds, --where picks one configuration's runs; `dvc exp show --json -n N >
-    f.json` and --exp-json f.json take the experiments of the last N commits.
+    more than seeds, --where picks one configuration's runs. DVC lists the experiments of
+    HEAD only: after a commit, --commits N reaches back to those of the last N commits.
     """
     from laneintent.artifacts import write_json, write_text
     from laneintent.experiments import claims as paper_claims
@@ -158,11 +161,14 @@ def claims(
     try:
         if exp_json is not None and metrics_dir is not None:
             raise LaneintentError("give at most one of --exp-json or --metrics-dir")
+        if commits is not None and (exp_json is not None or metrics_dir is not None):
+            raise LaneintentError("--commits reads DVC here: not with --exp-json or "
+                                  "--metrics-dir (for a saved file: dvc exp show --json -n N)")
         conditions = paper_claims.parse_where(where)
         if metrics_dir is not None:
             runs, notes = _claims_runs_from_dir(metrics_dir), []
         else:
-            document, source = _exp_show_document(exp_json)
+            document, source = _exp_show_document(exp_json, commits)
             runs, notes = paper_claims.runs_from_exp_show(document, source=source)
         if conditions:
             runs, left_out = paper_claims.filter_runs(runs, conditions)
@@ -237,7 +243,8 @@ def _claims_runs_from_dir(root: Path) -> list[Run]:
     return runs
 
 
-def _exp_show_document(exp_json: Path | None) -> tuple[object, str]:
+def _exp_show_document(exp_json: Path | None, commits: int | None = None
+                       ) -> tuple[object, str]:
     import shutil
     import subprocess
 
@@ -247,16 +254,18 @@ def _exp_show_document(exp_json: Path | None) -> tuple[object, str]:
         return _read_json_file(exp_json), str(exp_json)
     dvc = shutil.which("dvc")
     command = [dvc] if dvc else [sys.executable, "-m", "dvc"]
+    arguments = ["exp", "show", "--json", *(["-n", str(commits)] if commits else [])]
+    shown = " ".join(["dvc", *arguments])
     try:
-        proc = subprocess.run([*command, "exp", "show", "--json"], capture_output=True,
-                              text=True, check=False)
+        proc = subprocess.run([*command, *arguments], capture_output=True, text=True,
+                              check=False)
     except OSError as exc:
-        raise LaneintentError(f"cannot run dvc exp show --json: {exc}") from None
+        raise LaneintentError(f"cannot run {shown}: {exc}") from None
     if proc.returncode != 0:
         lines = [line for line in proc.stderr.splitlines() if line.strip()]
-        raise LaneintentError(f"dvc exp show --json failed (exit {proc.returncode})"
+        raise LaneintentError(f"{shown} failed (exit {proc.returncode})"
                               + (f": {lines[-1].strip()}" if lines else ""))
-    source = "dvc exp show --json output"
+    source = f"{shown} output"
     try:
         return json.loads(proc.stdout), source
     except json.JSONDecodeError as exc:
