@@ -286,7 +286,7 @@ def _sample_intervals(transfer: Mapping[str, Any], values: Mapping[str, float | 
     observed = _optional(transfer, FLAGGED_OBSERVED_KEYS)
     share = values["flagged_ttlc_ge_1s"]
     if observed is not None and share is not None:
-        trials = int(_number(transfer, FLAGGED_OBSERVED_KEYS, where))
+        trials = int(_as_number(observed, _trail(FLAGGED_OBSERVED_KEYS), where))
         interval = clopper_pearson(round(share * trials), trials)
         if interval is not None:
             intervals["flagged_ttlc_ge_1s"] = interval
