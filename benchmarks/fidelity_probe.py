@@ -10,7 +10,9 @@ recording figures below compare like with like) and compares the windows'
 :func:`laneintent.evaluation.fidelity.window_measures` with those of the shipped real sample,
 built by the same code (:func:`laneintent.experiments.transfer.reference_windows`) — the
 measures and distances of ``metrics/fidelity.json``. Also per variant: each recording's mean
-speed, lane changes left / right and lane changes per vehicle (``metrics/download.json``).
+speed, lane changes left / right and lane changes per vehicle (``metrics/download.json``), and
+(US-101) where the changes happen: the lane-change moves inside the real sample's stretch of
+road against the sample's (``lane_change_moves`` of ``metrics/fidelity.json``).
 
 Example (the 900 s default against heavier or lighter bottlenecks; with ``--site i80``, vary
 ``download.sim.i80_bottleneck_speed_m_s``)::
@@ -37,10 +39,10 @@ from seed_spread import ROOT, labelled_overrides, simulate, windows_for, with_ov
 
 from laneintent.artifacts import write_json
 from laneintent.config import PreprocessConfig, parse_section
-from laneintent.data.reference import load_reference_sample, reference_geometry
+from laneintent.data.reference import REFERENCE_SITE, load_reference_sample, reference_geometry
 from laneintent.data.windows.io import load_window_set
-from laneintent.evaluation.fidelity import compare, window_measures
-from laneintent.experiments.transfer import reference_windows
+from laneintent.evaluation.fidelity import compare, compare_moves, partial_lanes, window_measures
+from laneintent.experiments.transfer import reference_windows, table_moves, trajectory_measures
 
 HEADLINE = ("speed", "space_headway", "lk_abs_v_y", "lk_abs_lane_offset")
 app = typer.Typer(add_completion=False, help=__doc__)
@@ -70,6 +72,8 @@ def main(
     base = yaml.safe_load(params.read_text())
     variants = [labelled_overrides(text, "--variant") for text in variant]
     sample = load_reference_sample(None)
+    local_y = sample.table.column("local_y").to_numpy()
+    span = (float(local_y.min()), float(local_y.max()))
     started = time.perf_counter()
     results, real_cache = [], {}
     with tempfile.TemporaryDirectory(prefix="laneintent-probe-") as scratch:
@@ -91,17 +95,31 @@ def main(
             distances = compare(simulated, real_cache[key])
             summed_ks = float(np.sum([m["ks"] for m in distances.values()
                                       if m["ks"] is not None]))
+            moves = None
+            if site == REFERENCE_SITE:
+                min_dwell = preprocess.min_dwell_frames
+                _, simulated_moves = trajectory_measures(
+                    sorted((data / "raw" / site).glob("*.parquet")), min_dwell, span)
+                moves = compare_moves(
+                    simulated_moves["sample_span"],
+                    table_moves(sample.table, reference_geometry().interim_lanes, min_dwell),
+                    partial_lanes(reference_geometry()), 0.95)
             results.append({
                 "variant": label, "overrides": overrides,
                 "recordings": recording_figures(data / "download.json", site),
                 "measures": {name: distances[name] for name in HEADLINE},
                 "summed_ks": round(summed_ks, 4),
+                "lane_change_moves": moves,
                 "n_measures": sum(m["ks"] is not None for m in distances.values()),
             })
             speed = distances["speed"]
             typer.echo(f"{label}: speed p50 {speed['simulated']['p50']} (real "
                        f"{speed['real']['p50']}), KS {speed['ks']}; summed KS "
-                       f"{summed_ks:.3f}", err=True)
+                       f"{summed_ks:.3f}" + ("" if moves is None else
+                                             f"; moves TV {moves['total_variation']}, "
+                                             f"partial-lane share "
+                                             f"{moves['partial_lane_share']['simulated']}"),
+                       err=True)
     write_json({
         "study": f"simulation variants against the real sample ({site}), windows only",
         "params": str(params.name), "seed": seed, "site": site, "variants": results,

@@ -25,7 +25,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pyarrow as pa
 import typer
 
 from laneintent.artifacts import write_json
@@ -37,18 +36,17 @@ from laneintent.config import (
     TransferConfig,
 )
 from laneintent.data.reference import REFERENCE_SITE, load_reference_sample, reference_geometry
-from laneintent.data.sites import geometry_for_recording
 from laneintent.data.sources import Recording
 from laneintent.data.stats import trajectory_figures
-from laneintent.data.windows.io import WindowSet, load_window_set, read_trajectories
+from laneintent.data.windows.io import WindowSet, load_window_set
 from laneintent.errors import DataError
 from laneintent.evaluation.fidelity import (
-    PROFILE_OFFSETS_S,
+    compare_moves,
     compare_profiles,
     direction_balance,
     fidelity_report,
-    lane_change_profiles,
     noise_shift,
+    partial_lanes,
     window_measures,
 )
 from laneintent.evaluation.paper import LANE_CHANGE_EVENTS
@@ -64,6 +62,9 @@ from laneintent.experiments.transfer import (
     headline,
     reference_windows,
     score_windows,
+    table_moves,
+    table_profiles,
+    trajectory_measures,
     with_added_noise,
 )
 from laneintent.models.archive import load_ensemble
@@ -166,25 +167,6 @@ def transfer_result(sample: Recording, config: TransferConfig, scored: dict[str,
     }
 
 
-def table_profiles(table: pa.Table, interim_lanes: frozenset[int],
-                   min_dwell_frames: int) -> dict[str, np.ndarray]:
-    """:func:`lane_change_profiles` of one canonical trajectory table."""
-    columns = (table.column(name).to_numpy() for name in ("vehicle_id", "frame", "local_x",
-                                                           "lane_id"))
-    return lane_change_profiles(*columns, interim_lanes, min_dwell_frames)
-
-
-def trajectory_profiles(files: list[Path], min_dwell_frames: int) -> dict[str, np.ndarray]:
-    """:func:`lane_change_profiles` of several recordings (trajectory files), stacked."""
-    parts = []
-    for path in files:
-        geometry = geometry_for_recording(path)
-        parts.append(table_profiles(read_trajectories(path, geometry), geometry.interim_lanes,
-                                    min_dwell_frames))
-    return {side: np.vstack([p[side] for p in parts]).reshape(-1, len(PROFILE_OFFSETS_S))
-            for side in ("left", "right")}
-
-
 def fidelity_of(windows: Path, raw: Path, totals: dict[str, dict[str, float]], site: str,
                 sample: Recording, real_windows: dict[str, WindowSet],
                 configs: TransferConfigs, seed: int) -> tuple[dict, dict, dict, dict]:
@@ -210,12 +192,25 @@ def fidelity_of(windows: Path, raw: Path, totals: dict[str, dict[str, float]], s
         LANE_CHANGE_EVENTS)
     simulated_measures = window_measures(simulated_windows, preprocess.synthetic_ahead_m)
     real_measures = window_measures(real_windows["clean"], preprocess.synthetic_ahead_m)
+    geometry = reference_geometry()
+    local_y = sample.table.column("local_y").to_numpy()
+    span = (float(local_y.min()), float(local_y.max()))
+    simulated_profiles, simulated_moves = trajectory_measures(
+        site_recording_files(raw, site), preprocess.min_dwell_frames, span)
     profile = compare_profiles(
-        trajectory_profiles(site_recording_files(raw, site), preprocess.min_dwell_frames),
-        table_profiles(sample.table, reference_geometry().interim_lanes,
-                       preprocess.min_dwell_frames),
+        simulated_profiles,
+        table_profiles(sample.table, geometry.interim_lanes, preprocess.min_dwell_frames),
         resamples=settings.bootstrap_resamples, level=settings.bootstrap_level, seed=seed)
-    report = fidelity_report(simulated_measures, real_measures, per_vehicle, direction, profile)
+    moves = None
+    if site == REFERENCE_SITE:  # lane ids of another road do not compare with US-101's
+        real_moves = table_moves(sample.table, geometry.interim_lanes,
+                                 preprocess.min_dwell_frames)
+        moves = {"sample_span_m": [round(span[0], 1), round(span[1], 1)],
+                 **{name: compare_moves(counts, real_moves, partial_lanes(geometry),
+                                        settings.bootstrap_level)
+                    for name, counts in simulated_moves.items()}}
+    report = fidelity_report(simulated_measures, real_measures, per_vehicle, direction, profile,
+                             moves)
     # Why the added noise raises LK false alarms, and what smoothing the input leaves of it:
     # the |v_y| lane keepers show the classifier.
     variants = {"real": real_measures["lk_abs_v_y"]}

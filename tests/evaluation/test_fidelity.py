@@ -150,3 +150,61 @@ def test_noise_shift_measures_each_variant_against_the_simulated() -> None:
     assert out["real_noisy"]["ks_to_simulated"] == pytest.approx(2 / 11, abs=1e-4)
     assert out["real_noisy_smoothed"]["p90"] == 10.0
     assert out["real_noisy_smoothed"]["ks_to_simulated"] == pytest.approx(1 / 11, abs=1e-4)
+
+
+def _moving_vehicles() -> tuple[np.ndarray, ...]:
+    """Three vehicles, 30 frames each, 1 m per frame along the road from local_y 0:
+    vehicle 1 changes 2 -> 3 at frame 10 (local_y 10) and 3 -> 2 at frame 20 (local_y 20);
+    vehicle 2 changes 5 -> 6 at frame 25 (local_y 25); vehicle 3 keeps lane 4, with a
+    two-frame flicker into 5 that is not a change."""
+    vehicle = np.repeat([1, 2, 3], 30)
+    frame = np.tile(np.arange(30), 3)
+    local_y = np.tile(np.arange(30, dtype=float), 3)
+    lanes = [np.r_[np.full(10, 2), np.full(10, 3), np.full(10, 2)],
+             np.r_[np.full(25, 5), np.full(5, 6)],
+             np.r_[np.full(14, 4), np.full(2, 5), np.full(14, 4)]]
+    return vehicle, frame, np.concatenate(lanes), local_y
+
+
+def test_lane_change_moves_count_each_move_inside_the_span() -> None:
+    from laneintent.evaluation.fidelity import lane_change_moves
+
+    vehicle, frame, lane, local_y = _moving_vehicles()
+    assert lane_change_moves(vehicle, frame, lane, local_y, frozenset(), 5) == {
+        "2>3": 1, "3>2": 1, "5>6": 1}
+    # Only crossings at local_y 15-30: the 3 -> 2 and 5 -> 6 changes.
+    assert lane_change_moves(vehicle, frame, lane, local_y, frozenset(), 5, (15.0, 30.0)) == {
+        "3>2": 1, "5>6": 1}
+    # Entering a ramp (interim lane) is no lane change.
+    assert lane_change_moves(vehicle, frame, lane, local_y, frozenset({6}), 5) == {
+        "2>3": 1, "3>2": 1}
+
+
+def test_compare_moves_distance_and_partial_lane_share() -> None:
+    from laneintent.evaluation.fidelity import clopper_pearson, compare_moves
+
+    simulated = {"5>6": 6, "6>5": 2, "2>3": 2}
+    real = {"2>3": 3, "6>5": 1}
+    out = compare_moves(simulated, real, frozenset({6}), 0.95)
+    assert out["n_events_simulated"] == 10 and out["n_events_real"] == 4
+    assert out["simulated_share"] == {"2>3": 0.2, "5>6": 0.6, "6>5": 0.2}
+    assert out["real_events"] == {"2>3": 3, "5>6": 0, "6>5": 1}
+    # 0.5 * (|0.2 - 0.75| + |0.6 - 0| + |0.2 - 0.25|) = 0.6
+    assert out["total_variation"] == pytest.approx(0.6)
+    share = out["partial_lane_share"]
+    assert share["simulated"] == 0.8 and share["real"] == 0.25
+    low, high = clopper_pearson(1, 4)
+    assert (share["real_ci_low"], share["real_ci_high"]) == (round(low, 4), round(high, 4))
+    # Identical mixes are 0 apart; no real events leaves distance and share undefined.
+    assert compare_moves(real, {"2>3": 6, "6>5": 2}, frozenset({6}), 0.95)[
+        "total_variation"] == 0.0
+    empty = compare_moves(simulated, {}, frozenset({6}), 0.95)
+    assert empty["total_variation"] is None and empty["partial_lane_share"]["real"] is None
+
+
+def test_partial_lanes_are_the_non_ramp_lanes_along_part_of_the_section() -> None:
+    from laneintent.data.reference import reference_geometry
+    from laneintent.evaluation.fidelity import partial_lanes
+
+    # US-101: lane 6 is the auxiliary lane (157.6-441.5 m); 7 and 8 are ramps.
+    assert partial_lanes(reference_geometry()) == frozenset({6})

@@ -199,3 +199,29 @@ def test_fidelity_section_tables_the_lane_change_profile_and_the_added_noise() -
     assert "with the added noise of `transfer.added_noise` 0.440 / 1.230 (KS 0.560)" in noise
     assert noise.endswith("with the input smoothed (`transfer.input_smoothing`) 0.150 / 0.500 "
                           "(KS 0.210).")
+
+
+def test_fidelity_section_tables_where_the_lane_changes_happen() -> None:
+    from laneintent.evaluation.fidelity import compare_moves
+
+    real = {"2>3": 3, "6>5": 1}
+    moves = {"sample_span_m": [0.0, 287.1],
+             "sample_span": compare_moves({"5>6": 6, "6>5": 2, "2>3": 2}, real,
+                                          frozenset({6}), 0.95),
+             "whole_section": compare_moves({"5>6": 6, "2>3": 14}, real, frozenset({6}),
+                                            0.95)}
+    lines = lines_of(fidelity={"measures": {}, "lane_changes_per_vehicle": {},
+                               "lane_change_moves": moves})
+    assert any(line.startswith("Lane changes by move (from > to lane): simulated where the "
+                               "real sample was recorded (local_y 0–287 m; 10 events) and over "
+                               "the whole section (20), against the 4 real ones")
+               for line in lines)
+    # Rows in lane order; a move one side lacks shows a share of 0 or no real events.
+    rows = [line for line in lines if line.startswith("| ") and ">" in line.split("|")[1]]
+    assert rows == ["| 2>3 | 0.200 | 0.700 | 3 |", "| 5>6 | 0.600 | 0.300 | 0 |",
+                    "| 6>5 | 0.200 | 0.000 | 1 |"]
+    summary = next(line for line in lines if line.startswith("Total variation distance"))
+    assert summary.startswith("Total variation distance of the move shares: 0.600 (sample "
+                              "span), 0.300 (whole section).")
+    assert "simulated 0.800 (sample span), 0.300 (whole section); real 0.250 [0.006, 0.806]" \
+        in summary

@@ -32,6 +32,13 @@ here is a gap in what the model learns from:
     TTLC, which the real sample's short excerpts seldom give (2-12 windows per bin); every
     event observed at an offset counts here, so this is the measure of a change's lateral
     shape. Windows see the offsets <= 0.
+``lane_change_moves``
+    Where on the road the changes happen: events counted by move (from lane > to lane), the
+    total variation distance between the simulated and real move shares, and the share of
+    events that enter or leave a *partial* lane (a lane that runs along only part of the
+    section, e.g. US-101's auxiliary lane) with the real share's exact binomial interval
+    (:func:`lane_change_moves`, :func:`compare_moves`). The simulated events are counted
+    where the real sample was recorded (its ``local_y`` span) and over the whole section.
 
 :func:`compare` gives both sides' quantiles, the ratio of medians and 90th percentiles, the
 Wasserstein-1 distance (in the measure's unit) and the two-sample Kolmogorov-Smirnov statistic.
@@ -43,11 +50,13 @@ import warnings
 from collections.abc import Mapping, Sequence
 
 import numpy as np
+import scipy.stats
 from scipy.stats import ks_2samp, wasserstein_distance
 
 from laneintent.data.labels import LCL, LCR, LK
 from laneintent.data.lanechanges import LEFT, RIGHT, find_lane_changes
 from laneintent.data.schema import FEATURE_NAMES, FRAME_PERIOD_S
+from laneintent.data.sites import SiteGeometry
 from laneintent.data.windows.io import WindowSet
 
 TTLC_BINS_S = ((0.0, 1.0), (1.0, 2.0), (2.0, 3.0), (3.0, 4.0))
@@ -263,14 +272,103 @@ def compare_profiles(simulated: Mapping[str, np.ndarray], real: Mapping[str, np.
     return result
 
 
+def lane_change_moves(vehicle: np.ndarray, frame: np.ndarray, lane_id: np.ndarray,
+                      local_y: np.ndarray, interim_lanes: frozenset[int] | set[int],
+                      min_dwell_frames: int,
+                      local_y_span: tuple[float, float] | None = None) -> dict[str, int]:
+    """Lane-change events counted by move ``"<from lane>><to lane>"``.
+
+    Rows of shape ``(N,)`` sorted by (vehicle, frame); events as ``preprocess`` finds them
+    (:func:`laneintent.data.lanechanges.find_lane_changes`). ``local_y_span``: count only
+    events whose crossing lies inside ``[low, high]`` (m along the road).
+    """
+    events = find_lane_changes(np.asarray(vehicle), np.asarray(frame), np.asarray(lane_id),
+                               interim_lanes, min_dwell_frames)
+    keep = np.ones(len(events.row), dtype=bool)
+    if local_y_span is not None:
+        at = np.asarray(local_y, dtype=np.float64)[events.row]
+        keep = (at >= local_y_span[0]) & (at <= local_y_span[1])
+    counts: dict[str, int] = {}
+    for source, target in zip(events.from_lane[keep], events.to_lane[keep], strict=True):
+        move = f"{int(source)}>{int(target)}"
+        counts[move] = counts.get(move, 0) + 1
+    return dict(sorted(counts.items()))
+
+
+def partial_lanes(geometry: SiteGeometry) -> frozenset[int]:
+    """Lanes (not ramps) that run along only part of the section, e.g. an auxiliary lane."""
+    return frozenset(lane.lane_id for lane in geometry.lanes if not lane.interim
+                     and (lane.start > 0.0 or lane.end < geometry.length))
+
+
+def _touches(move: str, lanes: frozenset[int]) -> bool:
+    source, target = move.split(">")
+    return int(source) in lanes or int(target) in lanes
+
+
+def clopper_pearson(successes: int, trials: int, level: float = 0.95
+                    ) -> tuple[float, float] | None:
+    """The exact binomial interval of ``successes / trials``; ``None`` without trials.
+
+    Unlike a percentile bootstrap it does not collapse when every trial (or none) succeeds:
+    6 of 6 gives [0.541, 1] at 95 %, where resampling the six gives [1, 1].
+    """
+    if trials <= 0:
+        return None
+    if not 0 <= successes <= trials:
+        raise ValueError(f"successes must lie in [0, {trials}], not {successes}")
+    alpha = 1.0 - level
+    low = 0.0 if successes == 0 else float(
+        scipy.stats.beta.ppf(alpha / 2, successes, trials - successes + 1))
+    high = 1.0 if successes == trials else float(
+        scipy.stats.beta.ppf(1 - alpha / 2, successes + 1, trials - successes))
+    return low, high
+
+
+def compare_moves(simulated: Mapping[str, int], real: Mapping[str, int],
+                  partial_lanes: frozenset[int], level: float) -> dict[str, object]:
+    """Simulated against real :func:`lane_change_moves`.
+
+    Returns both sides' event counts and move shares, the total variation distance between
+    the shares (half the summed absolute difference: 0 = the same mix of moves, 1 = no move in
+    common) and, for the moves that enter or leave one of ``partial_lanes``, both shares with
+    the real share's Clopper-Pearson interval at ``level``.
+    """
+    n_sim, n_real = sum(simulated.values()), sum(real.values())
+    moves = sorted(set(simulated) | set(real))
+    sim_share = {m: simulated.get(m, 0) / n_sim if n_sim else 0.0 for m in moves}
+    real_share = {m: real.get(m, 0) / n_real if n_real else 0.0 for m in moves}
+    distance = (0.5 * sum(abs(sim_share[m] - real_share[m]) for m in moves)
+                if n_sim and n_real else None)
+    sim_partial = sum(n for m, n in simulated.items() if _touches(m, partial_lanes))
+    real_partial = sum(n for m, n in real.items() if _touches(m, partial_lanes))
+    low, high = clopper_pearson(real_partial, n_real, level) or (None, None)
+    return {
+        "n_events_simulated": int(n_sim),
+        "n_events_real": int(n_real),
+        "simulated_share": {m: round(v, 4) for m, v in sim_share.items()},
+        "real_events": {m: int(real.get(m, 0)) for m in moves},
+        "total_variation": None if distance is None else round(distance, 4),
+        "partial_lanes": sorted(int(lane) for lane in partial_lanes),
+        "partial_lane_share": {
+            "simulated": round(sim_partial / n_sim, 4) if n_sim else None,
+            "real": round(real_partial / n_real, 4) if n_real else None,
+            "real_ci_low": None if low is None else round(low, 4),
+            "real_ci_high": None if high is None else round(high, 4),
+            "level": level,
+        },
+    }
+
+
 def fidelity_report(simulated: Mapping[str, np.ndarray], real: Mapping[str, np.ndarray],
                     lane_changes_per_vehicle: Mapping[str, float],
                     lane_change_direction: Mapping[str, object] | None = None,
                     lane_change_profile: Mapping[str, object] | None = None,
+                    lane_change_moves: Mapping[str, object] | None = None,
                     ) -> dict[str, object]:
     """``metrics/fidelity.json`` from both sides' :func:`window_measures`: every measure
-    compared, plus lane changes per vehicle and (given) :func:`direction_balance` and
-    :func:`compare_profiles`."""
+    compared, plus lane changes per vehicle and (given) :func:`direction_balance`,
+    :func:`compare_profiles` and :func:`compare_moves` (where the changes happen)."""
     report: dict[str, object] = {
         "measures": compare(simulated, real),
         "lane_changes_per_vehicle": dict(lane_changes_per_vehicle),
@@ -279,4 +377,6 @@ def fidelity_report(simulated: Mapping[str, np.ndarray], real: Mapping[str, np.n
         report["lane_change_direction"] = dict(lane_change_direction)
     if lane_change_profile is not None:
         report["lane_change_profile"] = dict(lane_change_profile)
+    if lane_change_moves is not None:
+        report["lane_change_moves"] = dict(lane_change_moves)
     return report

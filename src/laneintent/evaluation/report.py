@@ -258,6 +258,9 @@ def _fidelity(fidelity: Mapping[str, Any]) -> list[str]:
     profile = fidelity.get("lane_change_profile")
     if profile:
         lines += _profile(profile)
+    moves = fidelity.get("lane_change_moves")
+    if moves:
+        lines += _moves(moves)
     noisy = fidelity.get("added_noise_lk_abs_v_y")
     if noisy:
         lines += ["Lane keepers' |v_y| (m/s, median / 90th percentile; KS to the simulated "
@@ -303,6 +306,33 @@ def _profile(profile: Mapping[str, Any]) -> list[str]:
     outside = "; ".join(f"{side}: " + (", ".join(f"{o:+.1f}" for o in profile[side]["outside_s"])
                                        or "none") for side in sides)
     lines += ["", f"Simulated median outside the real interval at (s): {outside}.", ""]
+    return lines
+
+
+def _moves(moves: Mapping[str, Any]) -> list[str]:
+    """Where the lane changes happen: ``fidelity.lane_change_moves`` as a table."""
+    low, high = moves["sample_span_m"]
+    span, whole = moves["sample_span"], moves["whole_section"]
+    partial = ", ".join(str(lane) for lane in span["partial_lanes"])
+    lines = [f"Lane changes by move (from > to lane): simulated where the real sample was "
+             f"recorded (local_y {low:.0f}–{high:.0f} m; {span['n_events_simulated']} events) "
+             f"and over the whole section ({whole['n_events_simulated']}), against the "
+             f"{span['n_events_real']} real ones:", "",
+             "| move | simulated, sample span | simulated, whole section | real events |",
+             "|---" * 4 + "|"]
+    for move in sorted(set(span["simulated_share"]) | set(whole["simulated_share"]),
+                       key=lambda m: tuple(int(lane) for lane in m.split(">"))):
+        lines.append(f"| {move} | {_f(span['simulated_share'].get(move))} | "
+                     f"{_f(whole['simulated_share'].get(move))} | "
+                     f"{span['real_events'].get(move, whole['real_events'].get(move, 0))} |")
+    share, whole_share = span["partial_lane_share"], whole["partial_lane_share"]
+    level = round(100 * share["level"])
+    lines += ["", f"Total variation distance of the move shares: {_f(span['total_variation'])} "
+              f"(sample span), {_f(whole['total_variation'])} (whole section). Share of changes "
+              f"into or out of lane {partial} (runs along part of the section): simulated "
+              f"{_f(share['simulated'])} (sample span), {_f(whole_share['simulated'])} "
+              f"(whole section); real {_f(share['real'])} [{_f(share['real_ci_low'])}, "
+              f"{_f(share['real_ci_high'])}] ({level} % exact binomial).", ""]
     return lines
 
 

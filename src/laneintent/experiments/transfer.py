@@ -15,6 +15,7 @@ same lane-change events and labels; only what the classifier reads differs.
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
@@ -22,11 +23,16 @@ import pyarrow as pa
 from laneintent.config import AddedNoiseConfig, EvaluateConfig, PreprocessConfig
 from laneintent.data.labels import CLASS_CODES, CLASS_NAMES, LCL, LCR
 from laneintent.data.noise import track_starts, tracking_noise
-from laneintent.data.sites import SiteGeometry
+from laneintent.data.sites import SiteGeometry, geometry_for_recording
 from laneintent.data.split import rng_for
 from laneintent.data.windows.extract import extract_windows
-from laneintent.data.windows.io import WindowSet, window_set_from_tables
+from laneintent.data.windows.io import WindowSet, read_trajectories, window_set_from_tables
 from laneintent.evaluation.events import event_outcomes
+from laneintent.evaluation.fidelity import (
+    PROFILE_OFFSETS_S,
+    lane_change_moves,
+    lane_change_profiles,
+)
 from laneintent.evaluation.metrics import LK, bootstrap_interval
 from laneintent.evaluation.summary import (
     bootstrap_summary,
@@ -197,3 +203,45 @@ def headline(result: dict) -> dict[str, object]:
         "median_lead_observed_ge_2s_s": events["median_lead_s_observed_ttlc_ge"]["2s"],
         "median_lead_ceiling_s": events["median_observed_s"],
     }
+
+
+def table_profiles(table: pa.Table, interim_lanes: frozenset[int],
+                   min_dwell_frames: int) -> dict[str, np.ndarray]:
+    """:func:`lane_change_profiles` of one canonical trajectory table."""
+    columns = (table.column(name).to_numpy() for name in ("vehicle_id", "frame", "local_x",
+                                                           "lane_id"))
+    return lane_change_profiles(*columns, interim_lanes, min_dwell_frames)
+
+
+def table_moves(table: pa.Table, interim_lanes: frozenset[int], min_dwell_frames: int,
+                local_y_span: tuple[float, float] | None = None) -> dict[str, int]:
+    """:func:`lane_change_moves` of one canonical trajectory table."""
+    columns = (table.column(name).to_numpy() for name in ("vehicle_id", "frame", "lane_id",
+                                                           "local_y"))
+    return lane_change_moves(*columns, interim_lanes, min_dwell_frames, local_y_span)
+
+
+def _add_counts(total: dict[str, int], counts: dict[str, int]) -> None:
+    for move, n in counts.items():
+        total[move] = total.get(move, 0) + n
+
+
+def trajectory_measures(files: list[Path], min_dwell_frames: int,
+                        local_y_span: tuple[float, float]
+                        ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, int]]]:
+    """Over several recordings (trajectory files, each read once): the stacked
+    :func:`lane_change_profiles` and the :func:`lane_change_moves` inside ``local_y_span``
+    (``sample_span``) and over the whole section (``whole_section``)."""
+    parts = []
+    moves: dict[str, dict[str, int]] = {"sample_span": {}, "whole_section": {}}
+    for path in files:
+        geometry = geometry_for_recording(path)
+        table = read_trajectories(path, geometry)
+        parts.append(table_profiles(table, geometry.interim_lanes, min_dwell_frames))
+        _add_counts(moves["sample_span"], table_moves(table, geometry.interim_lanes,
+                                                      min_dwell_frames, local_y_span))
+        _add_counts(moves["whole_section"], table_moves(table, geometry.interim_lanes,
+                                                        min_dwell_frames))
+    profiles = {side: np.vstack([p[side] for p in parts]).reshape(-1, len(PROFILE_OFFSETS_S))
+                for side in ("left", "right")}
+    return profiles, {name: dict(sorted(counts.items())) for name, counts in moves.items()}

@@ -32,6 +32,7 @@ document) and
 :mod:`~laneintent.experiments.claims.markdown` (the table); everything is imported from here.
 """
 
+from laneintent.evaluation.fidelity import clopper_pearson
 from laneintent.experiments.claims.exp_show import runs_from_exp_show
 from laneintent.experiments.claims.markdown import render_markdown
 from laneintent.experiments.claims.runs import (
@@ -64,7 +65,6 @@ from laneintent.experiments.claims.stats import (
     NEGATIVE,
     NOT_SHOWN,
     POSITIVE,
-    clopper_pearson,
     spearman_ttlc,
     t_interval,
     target_verdict,

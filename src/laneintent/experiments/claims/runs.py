@@ -16,7 +16,7 @@ from datetime import datetime
 from typing import Any
 
 from laneintent.errors import DataError
-from laneintent.experiments.claims.stats import clopper_pearson
+from laneintent.evaluation.fidelity import clopper_pearson
 
 CLAIM_FILES = ("evaluate", "imbalance", "generalize")
 """Metric files a run needs, by short name (``metrics/<name>.json`` in the pipeline)."""
@@ -49,7 +49,7 @@ SAMPLE_INTERVAL_KEYS: Mapping[str, tuple[str, ...]] = {
 }
 """Where ``metrics/transfer.json`` holds the interval of a :class:`RealRoad` figure over the
 real sample itself (``{"low", "high"}``, vehicles resampled). The flagged share's comes from
-its event count (:func:`~laneintent.experiments.claims.stats.clopper_pearson`), the accuracy
+its event count (:func:`~laneintent.evaluation.fidelity.clopper_pearson`), the accuracy
 gap's from the balanced accuracy's."""
 
 FLAGGED_OBSERVED_KEYS = ("clean", "events", "n_observed_ttlc_ge", "1s")

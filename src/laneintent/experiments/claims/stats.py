@@ -40,25 +40,6 @@ def t_interval(values: Sequence[float | None], level: float = LEVEL
     return mean, mean - half, mean + half
 
 
-def clopper_pearson(successes: int, trials: int, level: float = LEVEL
-                    ) -> tuple[float, float] | None:
-    """The exact binomial interval of ``successes / trials``; ``None`` without trials.
-
-    Unlike a percentile bootstrap it does not collapse when every trial (or none) succeeds:
-    6 of 6 gives [0.541, 1] at 95 %, where resampling the six gives [1, 1].
-    """
-    if trials <= 0:
-        return None
-    if not 0 <= successes <= trials:
-        raise ValueError(f"successes must lie in [0, {trials}], not {successes}")
-    alpha = 1.0 - level
-    low = 0.0 if successes == 0 else float(
-        scipy.stats.beta.ppf(alpha / 2, successes, trials - successes + 1))
-    high = 1.0 if successes == trials else float(
-        scipy.stats.beta.ppf(1 - alpha / 2, successes + 1, trials - successes))
-    return low, high
-
-
 def verdict(low: float | None, high: float | None, expected: str) -> str:
     """``holds`` when the interval lies on the ``expected`` side of 0, ``contradicted`` when on
     the other, else ``not shown`` (also without an interval)."""
