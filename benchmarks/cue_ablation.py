@@ -32,6 +32,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
 import typer
 import yaml
 
@@ -39,6 +41,7 @@ from laneintent.artifacts import write_json
 from laneintent.config import AETrainConfig, MCBEConfig, PreprocessConfig
 from laneintent.config.validation import parse_section
 from laneintent.data.reference import load_reference_sample, reference_geometry
+from laneintent.data.schema import STATIC_NAMES
 from laneintent.data.windows.io import WindowSet, load_window_set
 from laneintent.evaluation.cues import FEATURE_GROUPS, balanced_figures, without_group
 from laneintent.evaluation.summary import ensemble_proba
@@ -65,6 +68,19 @@ def scored(ensemble, windows: WindowSet, mcbe: MCBEConfig, encoder, seed: int,
                             balanced_test_index(windows.labels, seed, purpose))
 
 
+def training_static_share(files: list[Path]) -> np.ndarray:
+    """``(7,)`` share of each static one-hot in the training windows of ``files``, reading only
+    the static columns (the mean :func:`without_group` puts in place of a static group)."""
+    totals, count = np.zeros(len(STATIC_NAMES)), 0
+    for path in files:
+        table = pq.read_table(path, columns=list(STATIC_NAMES), filters=[("split", "=", "train")])
+        totals += [pc.sum(table.column(name)).as_py() or 0.0 for name in STATIC_NAMES]
+        count += table.num_rows
+    if count == 0:
+        raise typer.BadParameter(f"no training windows in {', '.join(map(str, files))}")
+    return totals / count
+
+
 def ablate(models: Path, windows_dir: Path, params: dict) -> dict[str, object]:
     """The intact and per-group figures of one trained model on its windows."""
     seed = int(params["base"]["seed"])
@@ -76,7 +92,7 @@ def ablate(models: Path, windows_dir: Path, params: dict) -> dict[str, object]:
     ensemble = load_ensemble(models / "mcbe")
     _, scaler, _ = load_autoencoder(models / "ae" / AUTOENCODER_FILE)
     files = [windows_dir / f"{site}.parquet" for site in sites]
-    static_mean = load_window_set(files, "train").static.astype(np.float64).mean(axis=0)
+    static_mean = training_static_share(files)
     real = reference_windows(load_reference_sample().table, reference_geometry(), preprocess,
                              seed)
     sets = {"simulated": (load_window_set(files, "test"), "evaluate"),

@@ -42,7 +42,7 @@ from laneintent.config import PreprocessConfig, parse_section
 from laneintent.data.reference import REFERENCE_SITE, load_reference_sample, reference_geometry
 from laneintent.data.windows.io import load_window_set
 from laneintent.evaluation.fidelity import compare, compare_moves, partial_lanes, window_measures
-from laneintent.experiments.transfer import reference_windows, table_moves, trajectory_measures
+from laneintent.experiments.transfer import reference_windows, table_moves, trajectory_moves
 
 HEADLINE = ("speed", "space_headway", "lk_abs_v_y", "lk_abs_lane_offset")
 app = typer.Typer(add_completion=False, help=__doc__)
@@ -98,10 +98,9 @@ def main(
             moves = None
             if site == REFERENCE_SITE:
                 min_dwell = preprocess.min_dwell_frames
-                _, simulated_moves = trajectory_measures(
-                    sorted((data / "raw" / site).glob("*.parquet")), min_dwell, span)
                 moves = compare_moves(
-                    simulated_moves["sample_span"],
+                    trajectory_moves(sorted((data / "raw" / site).glob("*.parquet")),
+                                     min_dwell, span),
                     table_moves(sample.table, reference_geometry().interim_lanes, min_dwell),
                     partial_lanes(reference_geometry()), 0.95)
             results.append({

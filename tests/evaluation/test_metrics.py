@@ -14,6 +14,7 @@ from laneintent.evaluation.metrics import (
     detection_curve,
     earliest_detection_s,
     expected_calibration_error,
+    lk_false_alarm_rate,
     multiclass_from_confusion,
     multiclass_metrics,
     reliability,
@@ -358,3 +359,13 @@ def test_class_names_have_one_copy_in_data_labels() -> None:
     for table in paper.GENERALIZATION.values():
         for row in table.values():
             assert tuple(row["precision"]) == tuple(row["recall"]) == labels.CLASS_NAMES
+
+
+def test_lk_false_alarm_rate_by_hand() -> None:
+    y_true = np.array([LK, LK, LK, LK, LCL, LCR])
+    y_pred = np.array([LK, LCL, LCR, LK, LK, LK])
+    assert lk_false_alarm_rate(y_true, y_pred) == pytest.approx(0.5)
+    # Weights are vehicle multiplicities: the first LK window three times -> 2 of 6.
+    weights = np.array([3.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+    assert lk_false_alarm_rate(y_true, y_pred, weights) == pytest.approx(2 / 6)
+    assert lk_false_alarm_rate(np.array([LCL]), np.array([LK])) == 0.0

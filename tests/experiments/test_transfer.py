@@ -10,20 +10,9 @@ from laneintent.data.labels import LCL, LCR, LK
 from laneintent.data.windows.io import WindowSet
 from laneintent.experiments.transfer import (
     headline,
-    lk_false_alarm_rate,
     score_windows,
     with_added_noise,
 )
-
-
-def test_lk_false_alarm_rate_by_hand() -> None:
-    y_true = np.array([LK, LK, LK, LK, LCL, LCR])
-    y_pred = np.array([LK, LCL, LCR, LK, LK, LK])
-    assert lk_false_alarm_rate(y_true, y_pred) == pytest.approx(0.5)
-    # Weights are vehicle multiplicities: the first LK window three times -> 2 of 6.
-    weights = np.array([3.0, 1.0, 1.0, 1.0, 1.0, 1.0])
-    assert lk_false_alarm_rate(y_true, y_pred, weights) == pytest.approx(2 / 6)
-    assert lk_false_alarm_rate(np.array([LCL]), np.array([LK])) == 0.0
 
 
 def test_added_noise_moves_positions_not_lanes(trajectories) -> None:
@@ -120,3 +109,42 @@ def test_headline_thresholds_are_measured_when_not_asked_for() -> None:
     # Observed only from 2.5 s: the asked 3 s share has no eligible event.
     assert result["events"]["flagged"] == {"ttlc_ge_1s": 1.0, "ttlc_ge_2s": 1.0,
                                            "ttlc_ge_3s": None}
+
+
+def test_trajectory_measures_equal_the_per_table_measures(tmp_path) -> None:
+    import pyarrow.parquet as pq
+
+    from laneintent.data.lanechanges import LaneChangeEvents
+    from laneintent.data.reference import load_reference_sample, reference_geometry
+    from laneintent.experiments.transfer import (
+        table_events,
+        table_moves,
+        table_profiles,
+        trajectory_measures,
+        trajectory_moves,
+    )
+
+    # The real sample written twice as recordings: each file's events found once must give
+    # what the per-table helpers give, summed over both files.
+    table, geometry = load_reference_sample().table, reference_geometry()
+    lanes = geometry.interim_lanes
+    geometry.to_json(tmp_path / "geometry.json")
+    files = [tmp_path / "a.parquet", tmp_path / "b.parquet"]
+    for path in files:
+        pq.write_table(table, path)
+    span = (0.0, 150.0)
+    profiles, moves = trajectory_measures(files, 5, span)
+    one = table_profiles(table, lanes, 5)
+    assert profiles["left"].shape == (2 * len(one["left"]), one["left"].shape[1])
+    np.testing.assert_array_equal(profiles["right"], np.vstack([one["right"]] * 2))
+    whole, inside = table_moves(table, lanes, 5), table_moves(table, lanes, 5, span)
+    assert sum(inside.values()) < sum(whole.values())  # the span leaves changes out
+    assert moves["whole_section"] == {move: 2 * n for move, n in whole.items()}
+    assert moves["sample_span"] == {move: 2 * n for move, n in inside.items()}
+    assert trajectory_moves(files, 5, span) == moves["sample_span"]
+    # Events handed in are used as they are: none given, none counted.
+    events = table_events(table, lanes, 5)
+    assert len(events) == sum(whole.values()) == 35
+    none = LaneChangeEvents(**{field: value[:0] for field, value in vars(events).items()})
+    assert table_moves(table, lanes, 5, events=none) == {}
+    assert table_profiles(table, lanes, 5, none)["left"].shape[0] == 0

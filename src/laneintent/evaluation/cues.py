@@ -18,9 +18,10 @@ import dataclasses
 
 import numpy as np
 
-from laneintent.data.labels import CLASS_NAMES, LK
+from laneintent.data.labels import CLASS_NAMES
 from laneintent.data.schema import FEATURE_NAMES, STATIC_NAMES, SV_FEATURES, SV_SLOTS
 from laneintent.data.windows.io import WindowSet
+from laneintent.evaluation.metrics import lk_false_alarm_rate
 
 
 @dataclasses.dataclass(frozen=True)
@@ -113,7 +114,5 @@ def balanced_figures(y_true: np.ndarray, y_pred: np.ndarray,
         mine = subset_true == code
         if mine.any():
             figures[f"recall_{name}"] = float(np.mean(subset_pred[mine] == code))
-    lane_keeping = y_true == LK
-    figures["lk_false_alarm_rate"] = (float(np.mean(y_pred[lane_keeping] != LK))
-                                      if lane_keeping.any() else 0.0)
+    figures["lk_false_alarm_rate"] = lk_false_alarm_rate(y_true, y_pred)
     return figures

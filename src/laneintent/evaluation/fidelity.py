@@ -54,7 +54,7 @@ import scipy.stats
 from scipy.stats import ks_2samp, wasserstein_distance
 
 from laneintent.data.labels import LCL, LCR, LK
-from laneintent.data.lanechanges import LEFT, RIGHT, find_lane_changes
+from laneintent.data.lanechanges import LEFT, RIGHT, LaneChangeEvents, find_lane_changes
 from laneintent.data.schema import FEATURE_NAMES, FRAME_PERIOD_S
 from laneintent.data.sites import SiteGeometry
 from laneintent.data.windows.io import WindowSet
@@ -185,7 +185,8 @@ def direction_balance(simulated: Mapping[str, tuple[int, int]],
 def lane_change_profiles(vehicle: np.ndarray, frame: np.ndarray, local_x: np.ndarray,
                          lane_id: np.ndarray, interim_lanes: frozenset[int] | set[int],
                          min_dwell_frames: int,
-                         offsets_s: Sequence[float] = PROFILE_OFFSETS_S) -> dict[str, np.ndarray]:
+                         offsets_s: Sequence[float] = PROFILE_OFFSETS_S, *,
+                         events: LaneChangeEvents | None = None) -> dict[str, np.ndarray]:
     """|v_y| of every lane change at fixed times from its crossing, per side.
 
     Rows of shape ``(N,)`` sorted by (vehicle, frame), as canonical tables are; events as
@@ -194,11 +195,13 @@ def lane_change_profiles(vehicle: np.ndarray, frame: np.ndarray, local_x: np.nda
     difference ``(x[i] - x[i-1]) / 0.1 s`` between the vehicle's rows at frames ``f`` and
     ``f - 1``. Returns
     ``{"left": (n_left, K), "right": (n_right, K)}`` for the ``K`` offsets, NaN where the track
-    has no row at that offset or none in the frame before it.
+    has no row at that offset or none in the frame before it. ``events``: the rows' lane
+    changes when already found (they are not looked for again).
     """
     vehicle, frame = np.asarray(vehicle), np.asarray(frame).astype(np.int64)
     local_x = np.asarray(local_x, dtype=np.float64)
-    events = find_lane_changes(vehicle, frame, lane_id, interim_lanes, min_dwell_frames)
+    if events is None:
+        events = find_lane_changes(vehicle, frame, lane_id, interim_lanes, min_dwell_frames)
     steps = np.rint(np.asarray(offsets_s) / FRAME_PERIOD_S).astype(np.int64)
     speed = np.full((len(events), len(steps)), np.nan)
     if len(events) == 0:
@@ -275,15 +278,18 @@ def compare_profiles(simulated: Mapping[str, np.ndarray], real: Mapping[str, np.
 def lane_change_moves(vehicle: np.ndarray, frame: np.ndarray, lane_id: np.ndarray,
                       local_y: np.ndarray, interim_lanes: frozenset[int] | set[int],
                       min_dwell_frames: int,
-                      local_y_span: tuple[float, float] | None = None) -> dict[str, int]:
+                      local_y_span: tuple[float, float] | None = None, *,
+                      events: LaneChangeEvents | None = None) -> dict[str, int]:
     """Lane-change events counted by move ``"<from lane>><to lane>"``.
 
     Rows of shape ``(N,)`` sorted by (vehicle, frame); events as ``preprocess`` finds them
-    (:func:`laneintent.data.lanechanges.find_lane_changes`). ``local_y_span``: count only
-    events whose crossing lies inside ``[low, high]`` (m along the road).
+    (:func:`laneintent.data.lanechanges.find_lane_changes`), or ``events`` when already found.
+    ``local_y_span``: count only events whose crossing lies inside ``[low, high]`` (m along
+    the road).
     """
-    events = find_lane_changes(np.asarray(vehicle), np.asarray(frame), np.asarray(lane_id),
-                               interim_lanes, min_dwell_frames)
+    if events is None:
+        events = find_lane_changes(np.asarray(vehicle), np.asarray(frame),
+                                   np.asarray(lane_id), interim_lanes, min_dwell_frames)
     keep = np.ones(len(events.row), dtype=bool)
     if local_y_span is not None:
         at = np.asarray(local_y, dtype=np.float64)[events.row]

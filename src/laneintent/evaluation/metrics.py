@@ -101,6 +101,16 @@ def adopted_metrics(y_true: np.ndarray, y_pred: np.ndarray, ttlc: np.ndarray,
     return adopted_from_counts(adopted_counts(y_true, y_pred, ttlc, critical_ttlc_s))
 
 
+def lk_false_alarm_rate(y_true: np.ndarray, y_pred: np.ndarray,
+                        weights: np.ndarray | None = None) -> float:
+    """Share of LK windows predicted as a lane change (either side)."""
+    y_true = np.asarray(y_true)
+    w = np.ones(len(y_true)) if weights is None else np.asarray(weights, dtype=float)
+    is_lk = y_true == LK
+    total = float(np.sum(w[is_lk]))
+    return float(np.sum(w[is_lk & (np.asarray(y_pred) != LK)]) / total) if total else 0.0
+
+
 def brier_score(y_true: np.ndarray, proba: np.ndarray) -> float:
     """Multiclass Brier score: mean over samples of ``sum_k (p_k - [y = k])^2``, ``(N, K)``."""
     proba = np.asarray(proba)

@@ -22,6 +22,7 @@ import pyarrow as pa
 
 from laneintent.config import AddedNoiseConfig, EvaluateConfig, PreprocessConfig
 from laneintent.data.labels import CLASS_CODES, CLASS_NAMES, LCL, LCR
+from laneintent.data.lanechanges import LaneChangeEvents, find_lane_changes
 from laneintent.data.noise import track_starts, tracking_noise
 from laneintent.data.sites import SiteGeometry, geometry_for_recording
 from laneintent.data.split import rng_for
@@ -33,7 +34,7 @@ from laneintent.evaluation.fidelity import (
     lane_change_moves,
     lane_change_profiles,
 )
-from laneintent.evaluation.metrics import LK, bootstrap_interval
+from laneintent.evaluation.metrics import LK, bootstrap_interval, lk_false_alarm_rate
 from laneintent.evaluation.summary import (
     bootstrap_summary,
     classification_summary,
@@ -80,16 +81,6 @@ def reference_windows(table: pa.Table, geometry: SiteGeometry, config: Preproces
     return window_set_from_tables(recording.tables(config.row_group_windows, 1),
                                   recording.schema,
                                   f"{recording.index.site}/{recording.index.recording}")
-
-
-def lk_false_alarm_rate(y_true: np.ndarray, y_pred: np.ndarray,
-                        weights: np.ndarray | None = None) -> float:
-    """Share of LK windows predicted as a lane change (either side)."""
-    y_true = np.asarray(y_true)
-    w = np.ones(len(y_true)) if weights is None else np.asarray(weights, dtype=float)
-    is_lk = y_true == LK
-    total = float(np.sum(w[is_lk]))
-    return float(np.sum(w[is_lk & (np.asarray(y_pred) != LK)]) / total) if total else 0.0
 
 
 def event_rows(windows: WindowSet, y_pred: np.ndarray) -> list[dict[str, object]]:
@@ -205,20 +196,31 @@ def headline(result: dict) -> dict[str, object]:
     }
 
 
-def table_profiles(table: pa.Table, interim_lanes: frozenset[int],
-                   min_dwell_frames: int) -> dict[str, np.ndarray]:
-    """:func:`lane_change_profiles` of one canonical trajectory table."""
+def table_events(table: pa.Table, interim_lanes: frozenset[int],
+                 min_dwell_frames: int) -> LaneChangeEvents:
+    """The lane changes of one canonical trajectory table, as ``preprocess`` finds them."""
+    columns = (table.column(name).to_numpy() for name in ("vehicle_id", "frame", "lane_id"))
+    return find_lane_changes(*columns, interim_lanes, min_dwell_frames)
+
+
+def table_profiles(table: pa.Table, interim_lanes: frozenset[int], min_dwell_frames: int,
+                   events: LaneChangeEvents | None = None) -> dict[str, np.ndarray]:
+    """:func:`lane_change_profiles` of one canonical trajectory table (``events``: its
+    :func:`table_events`, when already found)."""
     columns = (table.column(name).to_numpy() for name in ("vehicle_id", "frame", "local_x",
                                                            "lane_id"))
-    return lane_change_profiles(*columns, interim_lanes, min_dwell_frames)
+    return lane_change_profiles(*columns, interim_lanes, min_dwell_frames, events=events)
 
 
 def table_moves(table: pa.Table, interim_lanes: frozenset[int], min_dwell_frames: int,
-                local_y_span: tuple[float, float] | None = None) -> dict[str, int]:
-    """:func:`lane_change_moves` of one canonical trajectory table."""
+                local_y_span: tuple[float, float] | None = None,
+                events: LaneChangeEvents | None = None) -> dict[str, int]:
+    """:func:`lane_change_moves` of one canonical trajectory table (``events``: its
+    :func:`table_events`, when already found)."""
     columns = (table.column(name).to_numpy() for name in ("vehicle_id", "frame", "lane_id",
                                                            "local_y"))
-    return lane_change_moves(*columns, interim_lanes, min_dwell_frames, local_y_span)
+    return lane_change_moves(*columns, interim_lanes, min_dwell_frames, local_y_span,
+                             events=events)
 
 
 def _add_counts(total: dict[str, int], counts: dict[str, int]) -> None:
@@ -226,22 +228,33 @@ def _add_counts(total: dict[str, int], counts: dict[str, int]) -> None:
         total[move] = total.get(move, 0) + n
 
 
+def trajectory_moves(files: list[Path], min_dwell_frames: int,
+                     local_y_span: tuple[float, float] | None = None) -> dict[str, int]:
+    """:func:`lane_change_moves` summed over several recordings (trajectory files)."""
+    moves: dict[str, int] = {}
+    for path in files:
+        geometry = geometry_for_recording(path)
+        _add_counts(moves, table_moves(read_trajectories(path, geometry), geometry.interim_lanes,
+                                       min_dwell_frames, local_y_span))
+    return dict(sorted(moves.items()))
+
+
 def trajectory_measures(files: list[Path], min_dwell_frames: int,
                         local_y_span: tuple[float, float]
                         ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, int]]]:
-    """Over several recordings (trajectory files, each read once): the stacked
-    :func:`lane_change_profiles` and the :func:`lane_change_moves` inside ``local_y_span``
-    (``sample_span``) and over the whole section (``whole_section``)."""
+    """Over several recordings (trajectory files, each read and searched for lane changes
+    once): the stacked :func:`lane_change_profiles` and the :func:`lane_change_moves` inside
+    ``local_y_span`` (``sample_span``) and over the whole section (``whole_section``)."""
     parts = []
     moves: dict[str, dict[str, int]] = {"sample_span": {}, "whole_section": {}}
     for path in files:
         geometry = geometry_for_recording(path)
         table = read_trajectories(path, geometry)
-        parts.append(table_profiles(table, geometry.interim_lanes, min_dwell_frames))
-        _add_counts(moves["sample_span"], table_moves(table, geometry.interim_lanes,
-                                                      min_dwell_frames, local_y_span))
-        _add_counts(moves["whole_section"], table_moves(table, geometry.interim_lanes,
-                                                        min_dwell_frames))
+        lanes = geometry.interim_lanes
+        events = table_events(table, lanes, min_dwell_frames)
+        parts.append(table_profiles(table, lanes, min_dwell_frames, events))
+        for name, span in (("sample_span", local_y_span), ("whole_section", None)):
+            _add_counts(moves[name], table_moves(table, lanes, min_dwell_frames, span, events))
     profiles = {side: np.vstack([p[side] for p in parts]).reshape(-1, len(PROFILE_OFFSETS_S))
                 for side in ("left", "right")}
     return profiles, {name: dict(sorted(counts.items())) for name, counts in moves.items()}
