@@ -24,8 +24,15 @@ download:
     # speed held just downstream, per recording: queues spill back into the section
     us101_bottleneck_speed_m_s: [8.0, 6.0, 7.0]
     i80_bottleneck_speed_m_s: [8.0, 6.0, 7.0]
-    us101_ramp_share: 0.04    # on-ramp inflow / mainline inflow
-    us101_exit_share: 0.04    # share of traffic leaving by the US-101 off-ramp
+    # Ramp traffic fitted to where the real sample's lane changes happen (metrics/fidelity.json
+    # lane_change_moves, local_y 0-287 m): 0.04 -> 0.01 takes the share of changes into or out of
+    # the auxiliary lane 0.43 -> 0.25 (real 0.09 [0.02, 0.23]), changes per vehicle 0.21-0.25 ->
+    # 0.09-0.12 per recording (real sample 0.12; REFERENCE's paper-derived 0.15-0.2) and left per
+    # right 1.6 -> 1.3 (real 1.3) on US-101 (metrics/fidelity_probe_ramps.json, seed 0); real
+    # balanced accuracy over seeds 0-9 0.792 -> 0.833, paired +0.041 [+0.016, +0.066], LCR recall
+    # 0.689 -> 0.748 (metrics/seed_spread_ramps_001.json; README "Real roads").
+    us101_ramp_share: 0.01    # on-ramp inflow / mainline inflow
+    us101_exit_share: 0.01    # share of traffic leaving by the US-101 off-ramp
     i80_ramp_share: 0.08
     ramp_spread_share: 0.3    # ramp traffic bound for a random lane downstream
     main_spread_share: 0.04   # through traffic bound for a random lane downstream

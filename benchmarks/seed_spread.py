@@ -21,6 +21,13 @@ About 4 min per data seed and 3 min per cell on 2 cores (3 x 3: ~40 min)::
     python benchmarks/seed_spread.py --paired --set download.sim.duration_s=900 \\
         --out metrics/seed_spread_900s.json
     python benchmarks/seed_spread.py --workdir /tmp/spread   # keep (and reuse) the recordings
+
+The claims of a configuration across seeds without DVC experiments (each seed's ``baselines``
+and ``generalize`` as well, ~6 min more per seed; reuses the cells a previous run left)::
+
+    python benchmarks/seed_spread.py --paired --data-seeds 0 ... --data-seeds 9 \\
+        --workdir /tmp/spread --reuse --claims-dir /tmp/claims-runs
+    laneintent claims --metrics-dir /tmp/claims-runs
 """
 
 from __future__ import annotations
@@ -29,6 +36,7 @@ import copy
 import hashlib
 import json
 import platform
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -139,13 +147,21 @@ def windows_for(data: Path, params: dict, seed: int) -> Path:
     return windows
 
 
-def train_and_transfer(data: Path, cell: Path, params: dict) -> dict:
+def _same_params(cell: Path, params: dict) -> bool:
+    previous = cell / "params.yaml"
+    return previous.is_file() and yaml.safe_load(previous.read_text()) == params
+
+
+def train_and_transfer(data: Path, cell: Path, params: dict, reuse: bool = False) -> dict:
     """preprocess -> train_ae -> train_mcbe -> evaluate -> transfer on ``data``'s recordings;
-    the transfer summary."""
+    the transfer summary. ``reuse``: a cell that already holds ``transfer.json`` from the same
+    params is read, not rerun."""
+    windows, models, metrics = cell / "windows", cell / "models", cell / "metrics"
+    if reuse and _same_params(cell, params) and (metrics / "transfer.json").is_file():
+        return json.loads((metrics / "transfer.json").read_text())["summary"]
     cell.mkdir(parents=True, exist_ok=True)
     params_file, log = cell / "params.yaml", cell / "log.txt"
     params_file.write_text(yaml.safe_dump(params, sort_keys=False))
-    windows, models, metrics = cell / "windows", cell / "models", cell / "metrics"
     metrics.mkdir(exist_ok=True)
     run_stage("preprocess", {"raw": data / "raw", "out": windows,
                              "metrics": metrics / "preprocess.json"}, params_file, log)
@@ -163,6 +179,30 @@ def train_and_transfer(data: Path, cell: Path, params: dict) -> dict:
                            "fidelity": metrics / "fidelity.json", "plots": metrics / "plots"},
               params_file, log)
     return json.loads((metrics / "transfer.json").read_text())["summary"]
+
+
+CLAIMS_FILES = ("evaluate.json", "imbalance.json", "generalize.json", "transfer.json")
+
+
+def claims_run(cell: Path, params: dict, run_dir: Path, reuse: bool = False) -> None:
+    """``baselines`` and ``generalize`` on a trained cell's windows, then the cell as one run
+    directory of ``laneintent claims --metrics-dir``: its params and the four metric files
+    the claims read. ``reuse``: a metric file already there from the same params is kept."""
+    params_file, log, metrics = cell / "params.yaml", cell / "log.txt", cell / "metrics"
+    fresh = not (reuse and _same_params(cell, params))
+    if fresh or not (metrics / "imbalance.json").is_file():
+        run_stage("baselines", {"windows": cell / "windows",
+                                "baselines-out": metrics / "baselines.json",
+                                "imbalance-out": metrics / "imbalance.json",
+                                "timings-out": metrics / "baselines_timings.json"},
+                  params_file, log)
+    if fresh or not (metrics / "generalize.json").is_file():
+        run_stage("generalize", {"windows": cell / "windows",
+                                 "metrics": metrics / "generalize.json"}, params_file, log)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    for name in CLAIMS_FILES:
+        shutil.copyfile(metrics / name, run_dir / name)
+    shutil.copyfile(params_file, run_dir / "params.yaml")
 
 
 def lane_changes(download: Path) -> dict[str, dict[str, int]]:
@@ -206,9 +246,18 @@ def main(
                                    "download.sim.duration_s=900."),
     workdir: Path | None = typer.Option(None, help="Keep recordings and models here (reused "
                                         "by a later run); default: a temporary directory."),
+    reuse: bool = typer.Option(False, help="With --workdir: a cell trained before with the "
+                               "same params is read, not rerun (code changes since are not "
+                               "seen)."),
+    claims_dir: Path | None = typer.Option(
+        None, help="With --paired: also run baselines and generalize per seed and write one "
+        "run directory per seed here, for `laneintent claims --metrics-dir`."),
     out: Path = typer.Option(ROOT / "metrics" / "seed_spread.json"),
 ) -> None:
     """Simulate each data seed, train and transfer with each model seed, and compare."""
+    if claims_dir is not None and not paired:
+        raise typer.BadParameter("--claims-dir needs --paired: the claims keep one run per "
+                                 "seed, and a grid has several per model seed")
     base = yaml.safe_load(params.read_text())
     started = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="laneintent-spread-") as scratch:
@@ -220,7 +269,10 @@ def main(
             recordings[str(data_seed)] = lane_changes(data / "download.json")
             for model_seed in [data_seed] if paired else model_seeds:
                 cell = data / f"model-{model_seed}"
-                summary = train_and_transfer(data, cell, with_overrides(base, model_seed, set_))
+                cell_params = with_overrides(base, model_seed, set_)
+                summary = train_and_transfer(data, cell, cell_params, reuse)
+                if claims_dir is not None:
+                    claims_run(cell, cell_params, claims_dir / f"seed-{model_seed}", reuse)
                 real = summary["real"]
                 cells.append({"data_seed": data_seed, "model_seed": model_seed,
                               "simulated_accuracy": round(summary["simulated_accuracy"], 4),

@@ -73,8 +73,8 @@ class SimConfig:
     i80_bottleneck_speed_m_s: tuple[float, ...] = field(
         default=(8.0, 6.0, 7.0), metadata=limits(gt=0, max=50)
     )
-    us101_ramp_share: float = field(default=0.04, metadata=limits(min=0, max=1))
-    us101_exit_share: float = field(default=0.04, metadata=limits(min=0, max=1))
+    us101_ramp_share: float = field(default=0.01, metadata=limits(min=0, max=1))
+    us101_exit_share: float = field(default=0.01, metadata=limits(min=0, max=1))
     i80_ramp_share: float = field(default=0.08, metadata=limits(min=0, max=1))
     ramp_spread_share: float = field(default=0.3, metadata=limits(min=0, max=1))
     main_spread_share: float = field(default=0.04, metadata=limits(min=0, max=1))
