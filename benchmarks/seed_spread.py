@@ -154,10 +154,11 @@ def _same_params(cell: Path, params: dict) -> bool:
 
 def train_and_transfer(data: Path, cell: Path, params: dict, reuse: bool = False) -> dict:
     """preprocess -> train_ae -> train_mcbe -> evaluate -> transfer on ``data``'s recordings;
-    the transfer summary. ``reuse``: a cell that already holds ``transfer.json`` from the same
-    params is read, not rerun."""
+    the transfer summary. ``reuse``: the cell was left by a run with the same params
+    (:func:`_same_params`, checked before anything here rewrites them), so a ``transfer.json``
+    in it is read, not rerun."""
     windows, models, metrics = cell / "windows", cell / "models", cell / "metrics"
-    if reuse and _same_params(cell, params) and (metrics / "transfer.json").is_file():
+    if reuse and (metrics / "transfer.json").is_file():
         return json.loads((metrics / "transfer.json").read_text())["summary"]
     cell.mkdir(parents=True, exist_ok=True)
     params_file, log = cell / "params.yaml", cell / "log.txt"
@@ -184,19 +185,19 @@ def train_and_transfer(data: Path, cell: Path, params: dict, reuse: bool = False
 CLAIMS_FILES = ("evaluate.json", "imbalance.json", "generalize.json", "transfer.json")
 
 
-def claims_run(cell: Path, params: dict, run_dir: Path, reuse: bool = False) -> None:
+def claims_run(cell: Path, run_dir: Path, reuse: bool = False) -> None:
     """``baselines`` and ``generalize`` on a trained cell's windows, then the cell as one run
     directory of ``laneintent claims --metrics-dir``: its params and the four metric files
-    the claims read. ``reuse``: a metric file already there from the same params is kept."""
+    the claims read. ``reuse``: as for :func:`train_and_transfer`, a metric file already there
+    is kept."""
     params_file, log, metrics = cell / "params.yaml", cell / "log.txt", cell / "metrics"
-    fresh = not (reuse and _same_params(cell, params))
-    if fresh or not (metrics / "imbalance.json").is_file():
+    if not (reuse and (metrics / "imbalance.json").is_file()):
         run_stage("baselines", {"windows": cell / "windows",
                                 "baselines-out": metrics / "baselines.json",
                                 "imbalance-out": metrics / "imbalance.json",
                                 "timings-out": metrics / "baselines_timings.json"},
                   params_file, log)
-    if fresh or not (metrics / "generalize.json").is_file():
+    if not (reuse and (metrics / "generalize.json").is_file()):
         run_stage("generalize", {"windows": cell / "windows",
                                  "metrics": metrics / "generalize.json"}, params_file, log)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -270,9 +271,12 @@ def main(
             for model_seed in [data_seed] if paired else model_seeds:
                 cell = data / f"model-{model_seed}"
                 cell_params = with_overrides(base, model_seed, set_)
-                summary = train_and_transfer(data, cell, cell_params, reuse)
+                # Judged once, before train_and_transfer rewrites the cell's params: a cell
+                # retrained under new params must not keep another run's baselines outputs.
+                reusable = reuse and _same_params(cell, cell_params)
+                summary = train_and_transfer(data, cell, cell_params, reusable)
                 if claims_dir is not None:
-                    claims_run(cell, cell_params, claims_dir / f"seed-{model_seed}", reuse)
+                    claims_run(cell, claims_dir / f"seed-{model_seed}", reusable)
                 real = summary["real"]
                 cells.append({"data_seed": data_seed, "model_seed": model_seed,
                               "simulated_accuracy": round(summary["simulated_accuracy"], 4),
