@@ -70,6 +70,26 @@ def test_newton_solver_reaches_the_minimum(C: float) -> None:
     np.testing.assert_allclose(np.append(w, b), reference.x, rtol=1e-4, atol=1e-5)
 
 
+@pytest.mark.parametrize("weighted", [False, True])
+def test_the_hessian_update_equals_the_gram_matrix_rebuilt(weighted: bool) -> None:
+    rng = np.random.default_rng(4)
+    X = rng.standard_normal((500, 4))
+    weight = rng.uniform(0.5, 3.0, 500) if weighted else None
+    before = rng.random(500) < 0.6
+    after = before.copy()
+    after[:40] = ~after[:40]  # 40 rows cross the margin: updated, not rebuilt
+    rows = X[after]
+    factors = np.ones(after.sum()) if weight is None else weight[after]
+    augmented = np.column_stack([rows, np.ones(len(rows))])
+    expected = augmented.T @ (factors[:, None] * augmented)
+    gram = svm_module._augmented_gram(X, weight, before)
+    np.testing.assert_allclose(svm_module._updated_gram(gram, X, weight, before, after),
+                               expected, rtol=1e-12, atol=1e-9)
+    # Most rows changed: rebuilt from the rows after.
+    np.testing.assert_allclose(svm_module._updated_gram(gram, X, weight, before, ~before),
+                               svm_module._augmented_gram(X, weight, ~before), rtol=0, atol=0)
+
+
 def test_newton_solver_does_not_penalise_the_intercept() -> None:
     # All samples far on one side with huge C: the unpenalised b moves freely to fit them.
     X = np.zeros((10, 2))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -16,6 +17,8 @@ from laneintent.data.schema import TRAJECTORY_SCHEMA, validate_trajectories
 from laneintent.data.sites import RECORDINGS, US101_AUX_SPAN, sim_geometry
 from laneintent.data.sources.sim import (
     Simulations,
+    _Run,
+    _RunPool,
     find_sumo_binary,
     recording_seeds,
     scene_command,
@@ -310,6 +313,39 @@ def test_sites_sharing_one_pool_give_the_tables_of_one_site_at_a_time(tmp_path: 
     for site, tables in alone.items():
         assert [r.recording for r in shared[site]] == list(RECORDINGS[site])
         assert all(a.equals(b.table) for a, b in zip(tables, shared[site], strict=True))
+
+
+def test_the_pool_hands_out_finished_runs_first_the_preferred_one_when_finished(
+        tmp_path: Path) -> None:
+    def run(name: str, code: str) -> _Run:
+        return _Run("us101", name, 0, tmp_path / f"{name}.fcd", tmp_path / f"{name}.log",
+                    [sys.executable, "-c", code])
+
+    slow, quick, failing, queued = (run("slow", "import time; time.sleep(1.5)"),
+                                    run("quick", "pass"), run("failing", "raise SystemExit(3)"),
+                                    run("queued", "pass"))
+    pool = _RunPool([slow, quick, failing, queued], slots=3)
+    pool.launch()
+    assert queued.process is None  # three slots: the fourth waits for one to free up
+    # 'slow' is wanted but still running: the finished ones come first, each once.
+    first = pool.collect(preferred=slow)
+    second = pool.collect(preferred=slow)
+    assert {(first[0].recording, first[1]), (second[0].recording, second[1])} == {
+        ("quick", 0), ("failing", 3)}
+    third = pool.collect(preferred=slow)
+    assert third[0] is queued or third[0] is slow
+    rest = pool.collect(preferred=slow)
+    assert {third[0].recording, rest[0].recording} == {"queued", "slow"}
+    assert pool.collected == {slow, quick, failing, queued}
+    # Among finished runs the preferred one comes first, whatever the pool order.
+    early, late = run("early", "pass"), run("late", "pass")
+    pool = _RunPool([early, late], slots=2)
+    pool.launch()
+    for started in (early, late):
+        assert started.process is not None
+        started.process.wait()
+    assert pool.collect(preferred=late)[0] is late
+    assert pool.collect(preferred=late)[0] is early
 
 
 def test_reading_a_site_outside_the_context_is_refused() -> None:

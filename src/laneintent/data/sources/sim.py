@@ -111,8 +111,9 @@ def lane_change_attributes(config: SimConfig) -> dict[str, float]:
     }
 
 
-@dataclass
+@dataclass(eq=False)
 class _Run:
+    site: str
     recording: str
     index: int
     fcd: Path
@@ -186,6 +187,12 @@ class Simulations:
     seeds (:func:`recording_seeds`), so what it yields does not depend on which sites share the
     pool or in which order the runs start.
 
+    :meth:`recordings` converts every run as soon as it finishes, whichever site it belongs
+    to, while the run it has to yield next is still simulating: the heavy runs finish first but
+    are yielded last, and converting them only in yield order left about 30 s of conversion
+    alone on one core after the last SUMO run (download stage, 2 cores). The converted
+    recordings wait in memory for their turn (at most about 0.35 GB at the default scale).
+
     Use as a context manager (the runs start on entry; unfinished ones are killed on exit),
     after :meth:`add_site` for every site; then read each site with :meth:`recordings`.
     """
@@ -195,6 +202,7 @@ class Simulations:
         self.seed = seed
         self._sites: dict[str, tuple[SiteGeometry, Path, list[_Run]]] = {}
         self._pool: _RunPool | None = None
+        self._converted: dict[_Run, Recording] = {}
 
     def add_site(self, site: str, workdir: Path) -> None:
         """Build ``site``'s network and route files in ``workdir``; plan its runs."""
@@ -230,31 +238,48 @@ class Simulations:
         if self._pool is not None:
             self._pool.kill_unfinished()
 
+    def _entered(self) -> _RunPool:
+        if self._pool is None:
+            raise RuntimeError("enter the Simulations context before reading a site")
+        return self._pool
+
     def ngsim_rows(self, site: str) -> Iterator[tuple[str, pd.DataFrame, dict[str, float]]]:
         """``(recording, NGSIM rows in feet, figures)`` of ``site``, mild → heavy, each
         converted as soon as it is its turn and its SUMO run finished."""
-        if self._pool is None:
-            raise RuntimeError("enter the Simulations context before reading a site")
-        geometry, workdir, runs = self._sites[site]
+        pool = self._entered()
+        _, _, runs = self._sites[site]
         for run in runs:
-            code = self._pool.wait(run)
-            if code != 0:
-                tail = run.log.read_text(errors="replace").strip().splitlines()[-3:]
-                raise LaneintentError(f"sumo failed for {site}/{run.recording} (exit {code}): "
-                                      + " | ".join(tail))
-            rows, figures = _convert_run(run, site, geometry, self.config, self.seed, workdir)
-            yield run.recording, rows, figures
+            yield run.recording, *self._ngsim_rows_of(run, pool.wait(run))
 
     def recordings(self, site: str) -> Iterator[Recording]:
-        """The :class:`Recording` objects of ``site`` (see :func:`simulate_site`)."""
-        geometry, workdir, _ = self._sites[site]
-        for recording, rows, figures in self.ngsim_rows(site):
-            started = time.perf_counter()
-            table, repairs = _through_ngsim_path(rows, site, recording, workdir, geometry)
-            figures = {**figures, "sim_wall_s": round(figures["sim_wall_s"]
-                                                      + time.perf_counter() - started, 2)}
-            yield Recording(site=site, recording=recording, table=table, repairs=repairs,
-                            figures=figures)
+        """The :class:`Recording` objects of ``site`` (see :func:`simulate_site`), mild →
+        heavy; runs of any site that finish first are converted while waiting (class
+        docstring)."""
+        pool = self._entered()
+        _, _, runs = self._sites[site]
+        for run in runs:
+            while run not in self._converted:
+                finished, code = pool.collect(preferred=run)
+                self._converted[finished] = self._recording_of(finished, code)
+            yield self._converted.pop(run)
+
+    def _ngsim_rows_of(self, run: _Run, code: int) -> tuple[pd.DataFrame, dict[str, float]]:
+        if code != 0:
+            tail = run.log.read_text(errors="replace").strip().splitlines()[-3:]
+            raise LaneintentError(f"sumo failed for {run.site}/{run.recording} (exit {code}): "
+                                  + " | ".join(tail))
+        geometry, workdir, _ = self._sites[run.site]
+        return _convert_run(run, run.site, geometry, self.config, self.seed, workdir)
+
+    def _recording_of(self, run: _Run, code: int) -> Recording:
+        rows, figures = self._ngsim_rows_of(run, code)
+        geometry, workdir, _ = self._sites[run.site]
+        started = time.perf_counter()
+        table, repairs = _through_ngsim_path(rows, run.site, run.recording, workdir, geometry)
+        figures = {**figures, "sim_wall_s": round(figures["sim_wall_s"]
+                                                  + time.perf_counter() - started, 2)}
+        return Recording(site=run.site, recording=run.recording, table=table, repairs=repairs,
+                         figures=figures)
 
 
 def _recording_demand(site: str, config: SimConfig, veh_per_h: float, end_s: float) -> Demand:
@@ -292,7 +317,7 @@ def _plan_runs(site: str, config: SimConfig, seed: int, workdir: Path, net: Path
         bottleneck = workdir / f"{recording}.add.xml"
         if write_bottleneck(bottleneck, site, bottleneck_speed):
             cmd += ["--additional-files", str(bottleneck)]
-        runs.append(_Run(recording, index, fcd, workdir / f"{recording}.log", cmd))
+        runs.append(_Run(site, recording, index, fcd, workdir / f"{recording}.log", cmd))
     return runs
 
 
@@ -359,6 +384,7 @@ class _RunPool:
 
     def __post_init__(self) -> None:
         self.pending = list(self.runs)
+        self.collected: set[_Run] = set()
 
     def launch(self) -> None:
         """Start pending runs while a slot is free."""
@@ -378,6 +404,20 @@ class _RunPool:
         code = run.process.wait()
         self.launch()
         return code
+
+    def collect(self, preferred: _Run) -> tuple[_Run, int]:
+        """Wait until a run not collected before has finished (starting runs as slots free
+        up); that run, ``preferred`` when it is among the finished ones, and its exit code."""
+        while True:
+            self.launch()
+            finished = [run for run in self.runs if run not in self.collected
+                        and run.process is not None and run.process.poll() is not None]
+            if finished:
+                run = preferred if preferred in finished else finished[0]
+                self.collected.add(run)
+                self.launch()
+                return run, run.process.returncode  # type: ignore[union-attr]
+            time.sleep(0.05)
 
     def kill_unfinished(self) -> None:
         for run in self.runs:

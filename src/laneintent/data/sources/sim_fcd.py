@@ -258,11 +258,13 @@ def vehicle_sizes(vtype: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
     sizes = {vtype_id(code, k): (code, length, width)
              for code, spec in VEHICLE_CLASSES.items()
              for k, (length, width) in enumerate(spec.sizes)}
+    if len(vtype) == 0:
+        return np.zeros(0), np.zeros(0), np.zeros(0)
+    # Looked up once per distinct type, not per row (millions of rows, a handful of types).
+    row_type, types = pd.factorize(np.asarray(vtype))
     try:
-        v_class, v_length, v_width = (np.array(col) for col in zip(*(sizes[v] for v in vtype),
-                                                                    strict=True))
+        v_class, v_length, v_width = (np.array(col) for col in zip(
+            *(sizes[str(t)] for t in types), strict=True))
     except KeyError as exc:  # pragma: no cover - the route file only uses known types
         raise LaneintentError(f"FCD names an unknown vehicle type {exc}") from None
-    if len(vtype) == 0:
-        v_class = v_length = v_width = np.zeros(0)
-    return v_class, v_length, v_width
+    return v_class[row_type], v_length[row_type], v_width[row_type]
