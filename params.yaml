@@ -250,7 +250,7 @@ baselines:
     smote_neighbours: 5
     n_jobs: 1
   threads: 1                  # CPU threads of torch and BLAS (0 = library defaults); 1 is fastest for these small models
-  workers: 2                  # protocol and comparators side by side in 2 processes (2x memory); 1 = one after the other
+  workers: 2                  # processes: protocol networks | its AE-SVMs, then the comparators (2x memory); 1 = one after the other
 
 generalize:
   n_estimators: 5             # ensemble size of AE-SVM5 / AE-SVM5* (paper: 5)

@@ -19,9 +19,12 @@ writes two metrics files:
 Both parts learn from the training windows of a random ``baselines.train_vehicle_share`` of the
 training vehicles (one draw, the same in both) and are scored on every test window.
 
-The two parts share only their input and run side by side in two worker processes
+The two parts share only their input and run side by side in worker processes
 (``baselines.workers``, :mod:`laneintent.experiments.parallel`), each reading the windows
-itself; both files are computed before either is written, each written atomically.
+itself; the protocol is split further into its networks and its AE-SVMs (which have their own
+seeds, so the split changes no number), so that two workers finish together: networks on one,
+AE-SVMs then the comparators on the other. Both files are computed before either is written,
+each written atomically.
 """
 
 from __future__ import annotations
@@ -39,7 +42,7 @@ from laneintent.data.split import rng_for, vehicle_subset
 from laneintent.data.windows.io import WindowSet, load_window_set
 from laneintent.experiments.imbalance import run_imbalance
 from laneintent.experiments.parallel import run_parts
-from laneintent.experiments.protocol import run_protocol
+from laneintent.experiments.protocol import join_protocol_parts, run_protocol
 from stages._common import PARAMS_OPTION_HELP, run_stage, stage_configs
 from stages._models import window_files
 
@@ -93,10 +96,15 @@ def main(
     def run() -> None:
         base, config, measures = stage_configs(params, "base", "baselines", "evaluate")
         files = window_files(windows, base.sites)
-        baselines, imbalance = run_parts(
-            [partial(timed_part, run_protocol, files, base, config, measures),
+        networks, ae_svms, imbalance = run_parts(
+            [partial(timed_part, partial(run_protocol, parts=("networks",)), files, base,
+                     config, measures),
+             partial(timed_part, partial(run_protocol, parts=("ae_svms",)), files, base,
+                     config, measures),
              partial(timed_part, run_imbalance, files, base, config, measures)],
             workers=config.workers, threads=config.threads)
+        baselines = {"sites": networks["sites"], **join_protocol_parts([networks, ae_svms]),
+                     "wall_s": round(networks["wall_s"] + ae_svms["wall_s"], 2)}
         baselines_metrics, baselines_timings = split_timings(baselines)
         imbalance_metrics, imbalance_timings = split_timings(imbalance)
         write_json(baselines_metrics, baselines_out)

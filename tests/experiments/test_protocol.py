@@ -25,6 +25,7 @@ from laneintent.errors import DataError
 from laneintent.evaluation.metrics import adopted_metrics
 from laneintent.experiments.protocol import (
     fit_network,
+    join_protocol_parts,
     run_protocol,
     score_model,
     sparse_lc_mask,
@@ -183,6 +184,31 @@ def test_run_protocol_trains_and_scores_all_five_models() -> None:
         assert sum(map(sum, scores["confusion"])) == 16 + 12 + 8
     # The v_y signal is strong: the SVMs on top of the encoder find it.
     assert result["models"]["AE-SVM"]["accuracy"] > 0.5
+
+
+def test_protocol_parts_run_apart_join_to_the_whole_protocol() -> None:
+    train, test = synthetic_windows()
+    measures = EvaluateConfig(bootstrap_resamples=10)
+    whole = run_protocol(train, test, tiny_config(), measures, seed=3)
+    # The stage's order of parts: AE-SVMs first in their own process, networks in another.
+    parts = [run_protocol(train, test, tiny_config(), measures, seed=3, parts=(part,))
+             for part in ("ae_svms", "networks")]
+    assert list(parts[0]["models"]) == ["AE-SVM", "AE-SVM*"]
+    assert list(parts[1]["models"]) == ["V-CNN", "SP-LSTM", "SP-CNN"]
+    joined = join_protocol_parts(parts)
+    assert list(joined["models"]) == list(whole["models"])
+
+    def without_times(report: dict) -> dict:
+        return {name: {k: v for k, v in scores.items() if k != "fit_s"}
+                for name, scores in report["models"].items()}
+
+    assert without_times(joined) == without_times(whole)
+    assert joined["protocol"] == whole["protocol"]
+    other = {**parts[1], "protocol": {**parts[1]["protocol"], "train": {"LCL": 1}}}
+    with pytest.raises(ValueError, match="different training or test sets"):
+        join_protocol_parts([parts[0], other])
+    with pytest.raises(ValueError, match="protocol parts"):
+        run_protocol(train, test, tiny_config(), measures, seed=3, parts=("svm",))
 
 
 def test_run_protocol_needs_both_kinds_of_windows() -> None:

@@ -23,7 +23,7 @@ AE-SVM★ "using the data selection strategies found in prior works":
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -54,6 +54,8 @@ NETWORKS = ("V-CNN", "SP-LSTM", "SP-CNN")
 """The baseline networks, in the paper's table order."""
 AE_SVMS = ("AE-SVM", "AE-SVM*")
 """The single-learner autoencoder SVMs: encoding only, and encoding ‖ static features."""
+PROTOCOL_PARTS = ("networks", "ae_svms")
+"""The parts :func:`run_protocol` can run apart: the networks, and the AE-SVMs."""
 
 Log = Callable[[str], None]
 
@@ -321,16 +323,24 @@ def score_model(
 
 def run_protocol(train_windows: WindowSet, test_windows: WindowSet, config: BaselinesConfig,
                  measures: EvaluateConfig, seed: int, *, progress: bool = False,
-                 log: Log | None = None) -> dict[str, object]:
-    """The whole protocol on the training and test windows of all sites, combined.
+                 log: Log | None = None,
+                 parts: Sequence[str] = PROTOCOL_PARTS) -> dict[str, object]:
+    """The protocol on the training and test windows of all sites, combined.
 
     ``measures``: the critical TTLC and the bootstrap settings (the ``evaluate`` section).
+    ``parts``: which of :data:`PROTOCOL_PARTS` to run (``"networks"``: :data:`NETWORKS`,
+    ``"ae_svms"``: :data:`AE_SVMS`). Every model has its own seeds, so a part run alone
+    scores its models as the whole protocol does: the ``baselines`` stage runs the parts
+    in separate processes and joins them with :func:`join_protocol_parts`.
 
     Returns what ``metrics/baselines.json`` holds: ``{"protocol": class counts of the sets,
-    "models": {table name: measures}}`` for the models of :data:`NETWORKS` and :data:`AE_SVMS`
-    (``AE-SVM*`` = AE-SVM★), each with its training time ``fit_s`` (AE-SVM and AE-SVM★ share
-    one autoencoder, whose time both carry).
+    "models": {table name: measures}}`` for the models of the parts run (``AE-SVM*`` =
+    AE-SVM★), each with its training time ``fit_s`` (AE-SVM and AE-SVM★ share one
+    autoencoder, whose time both carry).
     """
+    unknown = sorted(set(parts) - set(PROTOCOL_PARTS))
+    if unknown or not parts:
+        raise ValueError(f"protocol parts: expected some of {PROTOCOL_PARTS}, got {parts!r}")
     sets = undersample(train_windows, test_windows, config.lc_stride_frames, seed)
     train, test = sets.train, sets.test
     removed = {"train": sets.removed_train, "test": sets.removed_test}
@@ -346,7 +356,7 @@ def run_protocol(train_windows: WindowSet, test_windows: WindowSet, config: Base
         if log is not None:
             log(message)
 
-    for name in NETWORKS:
+    for name in NETWORKS if "networks" in parts else ():
         started = time.perf_counter()
         classifier = fit_network(
             lambda name=name: build_network(name, config), train.sequences, train.labels,
@@ -361,6 +371,9 @@ def run_protocol(train_windows: WindowSet, test_windows: WindowSet, config: Base
         note(f"{name}: F1 {scores['f1']:.3f}, accuracy {scores['accuracy']:.3f}, "
              f"LK recall {scores['lk_recall']:.3f} ({scores['fit_s']} s)")
 
+    if "ae_svms" not in parts:
+        return {"protocol": {"lc_stride_frames": config.lc_stride_frames, **sets.summary()},
+                "models": models}
     started = time.perf_counter()
     ae = fit_ae_svms(train, config, derive_seed(seed, "baselines", "AE-SVM"), progress=progress)
     encoded_test = ae.encode(test.sequences)
@@ -381,3 +394,21 @@ def run_protocol(train_windows: WindowSet, test_windows: WindowSet, config: Base
         "protocol": {"lc_stride_frames": config.lc_stride_frames, **sets.summary()},
         "models": models,
     }
+
+
+def join_protocol_parts(reports: Sequence[dict[str, object]]) -> dict[str, object]:
+    """One :func:`run_protocol` report from those of its parts, models in table order.
+
+    The parts must have built the same sets (the same windows, params and seed).
+    """
+    if not reports:
+        raise ValueError("no protocol parts to join")
+    protocol = reports[0]["protocol"]
+    if any(report["protocol"] != protocol for report in reports[1:]):
+        raise ValueError("protocol parts built different training or test sets")
+    models: dict[str, object] = {}
+    for report in reports:
+        models.update(report["models"])  # type: ignore[arg-type]
+    order = [*NETWORKS, *AE_SVMS]
+    return {"protocol": protocol,
+            "models": {name: models[name] for name in order if name in models}}
