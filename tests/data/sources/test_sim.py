@@ -321,8 +321,10 @@ def test_the_pool_hands_out_finished_runs_first_the_preferred_one_when_finished(
         return _Run("us101", name, 0, tmp_path / f"{name}.fcd", tmp_path / f"{name}.log",
                     [sys.executable, "-c", code])
 
-    slow, quick, failing, queued = (run("slow", "import time; time.sleep(1.5)"),
-                                    run("quick", "pass"), run("failing", "raise SystemExit(3)"),
+    # Each sleeps, so none has finished while the pool starts the first three.
+    slow, quick, failing, queued = (run("slow", "import time; time.sleep(3)"),
+                                    run("quick", "import time; time.sleep(0.5)"),
+                                    run("failing", "import sys, time; time.sleep(.5); sys.exit(3)"),
                                     run("queued", "pass"))
     pool = _RunPool([slow, quick, failing, queued], slots=3)
     pool.launch()

@@ -189,7 +189,7 @@ class Simulations:
 
     :meth:`recordings` converts every run as soon as it finishes, whichever site it belongs
     to, while the run it has to yield next is still simulating: the heavy runs finish first but
-    are yielded last, and converting them only in yield order left about 30 s of conversion
+    are yielded last, and converting them only in yield order left ~20 s of conversion
     alone on one core after the last SUMO run (download stage, 2 cores). The converted
     recordings wait in memory for their turn (at most about 0.35 GB at the default scale).
 
