@@ -1,24 +1,30 @@
 """Wall time of the default ``dvc repro``, stage by stage -> ``metrics/bench_repro.json``.
 
 The developers' target: the default pipeline within 10 minutes on a 2-core laptop. This runs
-``dvc repro --force`` of a clean clone of the current commit (committed files only, so what is
-measured is what a user who clones gets) in a temporary directory with its own empty DVC cache,
-streams DVC's output and timestamps each ``Running stage '<name>'`` line: a stage's time runs
-from its line to the next stage's (the last one's to the end), so it includes DVC's hashing and
+``dvc repro --force`` of a clean clone of a commit (committed files only, so what is measured is
+what a user who clones gets) in a temporary directory with its own empty DVC cache, streams
+DVC's output and timestamps each ``Running stage '<name>'`` line: a stage's time runs from its
+line to the next stage's (the last one's to the end), so it includes DVC's hashing and
 bookkeeping of that stage and the Python start-up of its command.
 
-Recorded: ``total_s``, ``stages`` (seconds per stage, in the order run), ``budget_s`` and
-``within_budget``, ``commit``, ``cpus``, the 1-minute load average before and after (on a
-shared machine the wall time depends on what else runs) and ``cpu_s`` (user + system time of
-the whole repro: the figure that depends least on the machine's other load).
+Several ``--rev`` (and ``--repeats``) are run interleaved on the same machine, so that a
+before/after comparison is a ratio measured in one session rather than two numbers from
+machines of different speed. The last ``--rev`` is the headline.
+
+Recorded: ``total_s`` and ``cpu_s`` (user + system time of the whole repro: the figure that
+depends least on the machine's other load), medians over the headline's runs; ``stages``
+(seconds per stage of its median run); ``budget_s`` and ``within_budget``; ``commit``; ``cpus``;
+``by_rev`` (every rev's medians and their ratios to the headline's) and ``runs`` (every run,
+with the 1-minute load average before and after it).
 
 Usage::
 
     python benchmarks/repro.py                      # HEAD -> metrics/bench_repro.json
+    python benchmarks/repro.py --rev 02b12a3 --rev HEAD --repeats 2   # before/after, interleaved
     python benchmarks/repro.py --set download.sim.duration_s=600 --out /tmp/repro_600.json
-    python benchmarks/repro.py --keep /tmp/repro    # keep the clone (and its outputs)
+    python benchmarks/repro.py --keep /tmp/repro    # keep the clones (and their outputs)
 
-``--set key=value`` (repeatable) edits the clone's ``params.yaml`` first, as ``dvc exp run -S``
+``--set key=value`` (repeatable) edits each clone's ``params.yaml`` first, as ``dvc exp run -S``
 would, to time a candidate default before adopting it.
 """
 
@@ -28,11 +34,13 @@ import os
 import re
 import resource
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import typer
 import yaml
@@ -76,66 +84,122 @@ def set_params(params_path: Path, assignments: list[str]) -> dict[str, object]:
     return applied
 
 
+def time_repro(rev: str, assignments: list[str], clone: Path) -> dict[str, object]:
+    """One forced ``dvc repro`` of a clean clone of ``rev`` at ``clone`` (must not exist)."""
+    commit = subprocess.run(["git", "rev-parse", "--verify", f"{rev}^{{commit}}"], cwd=ROOT,
+                            check=True, capture_output=True, text=True).stdout.strip()
+    subprocess.run(["git", "clone", "-q", "--no-checkout", str(ROOT), str(clone)], check=True)
+    subprocess.run(["git", "checkout", "-q", commit], cwd=clone, check=True)
+    applied = set_params(clone / "params.yaml", assignments) if assignments else {}
+    # An empty cache of its own: nothing is restored from the user's runs.
+    subprocess.run([sys.executable, "-m", "dvc", "config", "--local", "cache.dir",
+                    str(clone / ".dvc-bench-cache")], cwd=clone, check=True)
+    # The clone's own library, not the one the environment's editable install points at.
+    env = {**os.environ, "PYTHONUNBUFFERED": "1",
+           "PYTHONPATH": os.pathsep.join([str(clone / "src"), str(clone)])}
+    load_before = os.getloadavg()[0]
+    children_before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    events: list[tuple[float, str]] = []
+    started = time.perf_counter()
+    with subprocess.Popen([sys.executable, "-m", "dvc", "repro", "--force"], cwd=clone,
+                          env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                          text=True) as process:
+        assert process.stdout is not None
+        tail: list[str] = []
+        for line in process.stdout:
+            match = STAGE_LINE.match(line)
+            if match:
+                events.append((time.perf_counter() - started, match.group(1)))
+                print(f"{rev} {events[-1][0]:7.1f} s  {match.group(1)}", flush=True)
+            tail = [*tail, line.rstrip()][-20:]
+        code = process.wait()
+    total = time.perf_counter() - started
+    if code != 0:
+        raise SystemExit(f"dvc repro of {rev} failed (exit {code}):\n" + "\n".join(tail))
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (children.ru_utime - children_before.ru_utime
+           + children.ru_stime - children_before.ru_stime)
+    return {
+        "rev": rev,
+        "commit": commit,
+        "params_set": applied,
+        "load_average_1min": [round(load_before, 2), round(os.getloadavg()[0], 2)],
+        "total_s": round(total, 1),
+        "cpu_s": round(cpu, 1),
+        "stages": stage_seconds(events, total),
+    }
+
+
+def summarise(runs: list[dict[str, Any]], revs: list[str], budget_s: float) -> dict[str, Any]:
+    """The last rev's median run as the headline, every rev's medians beside it.
+
+    >>> runs = [{"rev": "a", "commit": "1", "total_s": t, "cpu_s": 2 * t, "stages": {}}
+    ...         for t in (9.0, 7.0, 8.0)] + [{"rev": "b", "commit": "2", "total_s": 4.0,
+    ...                                       "cpu_s": 8.0, "stages": {"x": 4.0}}]
+    >>> out = summarise(runs, ["a", "b"], budget_s=5.0)
+    >>> out["total_s"], out["within_budget"], out["by_rev"]["a"]["median_total_s"]
+    (4.0, True, 8.0)
+    >>> out["by_rev"]["a"]["total_ratio_to_headline"]
+    2.0
+    """
+    by_rev: dict[str, dict[str, Any]] = {}
+    for rev in revs:
+        own = sorted((run for run in runs if run["rev"] == rev), key=lambda r: r["total_s"])
+        median_run = own[(len(own) - 1) // 2]
+        by_rev[rev] = {"commit": median_run["commit"],
+                       "median_total_s": statistics.median(r["total_s"] for r in own),
+                       "median_cpu_s": statistics.median(r["cpu_s"] for r in own),
+                       "totals_s": [r["total_s"] for r in own],
+                       "stages_of_median_run": median_run["stages"]}
+    headline = by_rev[revs[-1]]
+    for summary in by_rev.values():
+        summary["total_ratio_to_headline"] = round(
+            summary["median_total_s"] / headline["median_total_s"], 3)
+        summary["cpu_ratio_to_headline"] = round(
+            summary["median_cpu_s"] / headline["median_cpu_s"], 3)
+    return {
+        "commit": headline["commit"],
+        "total_s": headline["median_total_s"],
+        "cpu_s": headline["median_cpu_s"],
+        "stages": headline["stages_of_median_run"],
+        "budget_s": budget_s,
+        "within_budget": headline["median_total_s"] <= budget_s,
+        "by_rev": by_rev,
+        "runs": runs,
+    }
+
+
 @app.command()
 def main(
     out: Path = typer.Option(ROOT / "metrics" / "bench_repro.json", help="JSON written here"),
     budget_s: float = typer.Option(600.0, help="target wall time of the default repro"),
-    set_: list[str] = typer.Option([], "--set", help="params.yaml key=value for the clone"),
-    keep: Path | None = typer.Option(None, help="clone here and keep it (must not exist)"),
+    rev: list[str] = typer.Option([], help="commits to time (repeatable; the last one is the "
+                                           "headline; default HEAD)"),
+    repeats: int = typer.Option(1, min=1, help="runs per rev, interleaved (median reported)"),
+    set_: list[str] = typer.Option([], "--set", help="params.yaml key=value for the clones"),
+    keep: Path | None = typer.Option(None, help="put the clones here and keep them "
+                                                "(must not exist)"),
 ) -> None:
-    """Time a forced ``dvc repro`` of a clean clone of HEAD, stage by stage."""
-    commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, check=True,
-                            capture_output=True, text=True).stdout.strip()
-    scratch = None if keep else tempfile.mkdtemp(prefix="laneintent-repro-")
-    clone = keep if keep else Path(scratch) / "repo"
-    if clone.exists():
-        raise typer.BadParameter(f"--keep {clone}: already exists")
+    """Time forced ``dvc repro`` runs of clean clones, stage by stage."""
+    revs = rev or ["HEAD"]
+    if keep is not None and keep.exists():
+        raise typer.BadParameter(f"--keep {keep}: already exists")
+    scratch = keep if keep is not None else Path(tempfile.mkdtemp(prefix="laneintent-repro-"))
+    scratch.mkdir(parents=True, exist_ok=True)
+    runs = []
     try:
-        subprocess.run(["git", "clone", "-q", str(ROOT), str(clone)], check=True)
-        applied = set_params(clone / "params.yaml", set_) if set_ else {}
-        # An empty cache of its own: nothing is restored from the user's runs.
-        subprocess.run([sys.executable, "-m", "dvc", "config", "--local", "cache.dir",
-                        str(clone / ".dvc-bench-cache")], cwd=clone, check=True)
-        # The clone's own library, not the one the environment's editable install points at.
-        env = {**os.environ, "PYTHONUNBUFFERED": "1",
-               "PYTHONPATH": os.pathsep.join([str(clone / "src"), str(clone)])}
-        load_before = os.getloadavg()[0]
-        children_before = resource.getrusage(resource.RUSAGE_CHILDREN)
-        events: list[tuple[float, str]] = []
-        started = time.perf_counter()
-        with subprocess.Popen([sys.executable, "-m", "dvc", "repro", "--force"], cwd=clone,
-                              env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                              text=True) as process:
-            assert process.stdout is not None
-            tail: list[str] = []
-            for line in process.stdout:
-                match = STAGE_LINE.match(line)
-                if match:
-                    events.append((time.perf_counter() - started, match.group(1)))
-                    print(f"{events[-1][0]:7.1f} s  {match.group(1)}", flush=True)
-                tail = [*tail, line.rstrip()][-20:]
-            code = process.wait()
-        total = time.perf_counter() - started
-        if code != 0:
-            raise SystemExit(f"dvc repro failed (exit {code}):\n" + "\n".join(tail))
-        children = resource.getrusage(resource.RUSAGE_CHILDREN)
-        cpu = (children.ru_utime - children_before.ru_utime
-               + children.ru_stime - children_before.ru_stime)
-        result = {
-            "commit": commit,
-            "params_set": applied,
-            "cpus": os.cpu_count(),
-            "load_average_1min": [round(load_before, 2), round(os.getloadavg()[0], 2)],
-            "total_s": round(total, 1),
-            "cpu_s": round(cpu, 1),
-            "stages": stage_seconds(events, total),
-            "budget_s": budget_s,
-            "within_budget": total <= budget_s,
-        }
+        # Interleaved, so that a machine getting faster or slower shifts every rev alike.
+        for repeat in range(repeats):
+            for index, name in enumerate(revs):
+                runs.append(time_repro(name, set_, scratch / f"run-{repeat}-{index}"))
+                print(f"{name}: {runs[-1]['total_s']:.0f} s", flush=True)
+                if keep is None:
+                    shutil.rmtree(scratch / f"run-{repeat}-{index}", ignore_errors=True)
+        result = {"cpus": os.cpu_count(), **summarise(runs, revs, budget_s)}
         write_json(result, out)
-        print(f"total {total:.0f} s (budget {budget_s:.0f} s) -> {out}")
+        print(f"{revs[-1]}: median {result['total_s']:.0f} s (budget {budget_s:.0f} s) -> {out}")
     finally:
-        if scratch:
+        if keep is None:
             shutil.rmtree(scratch, ignore_errors=True)
 
 
