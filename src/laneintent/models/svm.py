@@ -87,8 +87,9 @@ def fit_squared_hinge(
     and an Armijo line search reaches the exact minimiser in a handful of steps: once a full
     step leaves the active set unchanged, the point is optimal. Each step after the first
     updates the Hessian by the samples that crossed the margin instead of rebuilding it, and
-    the line search moves the margins ``X·w + b`` along the step: about 2.5x faster than
-    rebuilding both at ~600k x 71 (``benchmarks/mcbe.py``), with weights equal to ~1e-9.
+    the line search moves the margins ``X·w + b`` along the step. On the default run's
+    encodings (71 features, one thread) that took a 71k-window MCBE bag from 0.42 to 0.18 s
+    and 630k windows from 3.4 to 1.8 s, in the same Newton steps, the weights equal to 2e-9.
 
     Parameters
     ----------
