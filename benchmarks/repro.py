@@ -46,6 +46,7 @@ import typer
 import yaml
 
 from laneintent.artifacts import write_json
+from laneintent.experiments.claims.runs import ClaimInputError, parse_where, with_params_set
 
 ROOT = Path(__file__).resolve().parents[1]
 STAGE_LINE = re.compile(r"^Running stage '([^']+)'")
@@ -65,21 +66,11 @@ def stage_seconds(events: list[tuple[float, str]], end: float) -> dict[str, floa
 
 def set_params(params_path: Path, assignments: list[str]) -> dict[str, object]:
     """Apply ``key.sub=value`` assignments (YAML values) to ``params_path``; return them parsed."""
-    params = yaml.safe_load(params_path.read_text())
-    applied: dict[str, object] = {}
-    for assignment in assignments:
-        key, sep, raw = assignment.partition("=")
-        if not sep:
-            raise typer.BadParameter(f"--set {assignment!r}: expected key=value")
-        *parents, leaf = key.split(".")
-        node = params
-        for part in parents:
-            if not isinstance(node, dict) or part not in node:
-                raise typer.BadParameter(f"--set {assignment!r}: params.yaml has no {key!r}")
-            node = node[part]
-        if not isinstance(node, dict) or leaf not in node:
-            raise typer.BadParameter(f"--set {assignment!r}: params.yaml has no {key!r}")
-        node[leaf] = applied[key] = yaml.safe_load(raw)
+    try:
+        applied = parse_where(assignments, option="--set")
+        params = with_params_set(yaml.safe_load(params_path.read_text()), applied)
+    except ClaimInputError as exc:
+        raise typer.BadParameter(str(exc)) from None
     params_path.write_text(yaml.safe_dump(params, sort_keys=False))
     return applied
 

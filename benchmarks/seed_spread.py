@@ -32,7 +32,6 @@ and ``generalize`` as well, ~6 min more per seed; reuses the cells a previous ru
 
 from __future__ import annotations
 
-import copy
 import hashlib
 import json
 import platform
@@ -48,7 +47,7 @@ import typer
 import yaml
 
 from laneintent.artifacts import write_json
-from laneintent.experiments.claims.runs import ClaimInputError, parse_where
+from laneintent.experiments.claims.runs import ClaimInputError, parse_where, with_params_set
 
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = ("balanced_accuracy", "adopted_f1", "lcl_recall", "lcr_recall",
@@ -59,22 +58,10 @@ app = typer.Typer(add_completion=False, help=__doc__)
 def with_overrides(params: dict, seed: int, overrides: list[str]) -> dict:
     """``params`` with ``base.seed = seed`` and each ``KEY=VALUE`` (dotted key, YAML value)."""
     try:
-        values = parse_where(overrides, option="--set")
+        return with_params_set(params, {"base.seed": seed,
+                                        **parse_where(overrides, option="--set")})
     except ClaimInputError as exc:
         raise typer.BadParameter(str(exc)) from None
-    result = copy.deepcopy(params)
-    result["base"]["seed"] = seed
-    for key, value in values.items():
-        *path, leaf = key.split(".")
-        section = result
-        for part in path:
-            if not isinstance(section.get(part), dict):
-                raise typer.BadParameter(f"--set {key}: params.yaml has no section {part!r}")
-            section = section[part]
-        if leaf not in section:
-            raise typer.BadParameter(f"--set {key}: params.yaml has no key {key!r}")
-        section[leaf] = value
-    return result
 
 
 def labelled_overrides(text: str, option: str) -> tuple[str, list[str]]:

@@ -342,6 +342,7 @@ def run_protocol(train_windows: WindowSet, test_windows: WindowSet, config: Base
     if unknown or not parts:
         raise ValueError(f"protocol parts: expected some of {PROTOCOL_PARTS}, got {parts!r}")
     sets = undersample(train_windows, test_windows, config.lc_stride_frames, seed)
+    protocol = {"lc_stride_frames": config.lc_stride_frames, **sets.summary()}
     train, test = sets.train, sets.test
     removed = {"train": sets.removed_train, "test": sets.removed_test}
     for name, part in (("train", train), ("test", test)):
@@ -372,8 +373,7 @@ def run_protocol(train_windows: WindowSet, test_windows: WindowSet, config: Base
              f"LK recall {scores['lk_recall']:.3f} ({scores['fit_s']} s)")
 
     if "ae_svms" not in parts:
-        return {"protocol": {"lc_stride_frames": config.lc_stride_frames, **sets.summary()},
-                "models": models}
+        return {"protocol": protocol, "models": models}
     started = time.perf_counter()
     ae = fit_ae_svms(train, config, derive_seed(seed, "baselines", "AE-SVM"), progress=progress)
     encoded_test = ae.encode(test.sequences)
@@ -390,10 +390,7 @@ def run_protocol(train_windows: WindowSet, test_windows: WindowSet, config: Base
         models[name] = scores
         note(f"{name}: F1 {scores['f1']:.3f}, accuracy {scores['accuracy']:.3f}, "
              f"LK recall {scores['lk_recall']:.3f}")
-    return {
-        "protocol": {"lc_stride_frames": config.lc_stride_frames, **sets.summary()},
-        "models": models,
-    }
+    return {"protocol": protocol, "models": models}
 
 
 def join_protocol_parts(reports: Sequence[dict[str, object]]) -> dict[str, object]:

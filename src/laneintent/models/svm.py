@@ -152,13 +152,14 @@ def fit_squared_hinge(
         step_margins = X @ direction[:d] + direction[d]
         t = 1.0
         while True:
-            new_value, new_scaled = objective(margins + t * step_margins, w + t * direction[:d])
+            candidate = margins + t * step_margins
+            new_value, new_scaled = objective(candidate, w + t * direction[:d])
             if new_value <= value + 1e-4 * t * slope or t < 1e-10:
                 break
             t *= 0.5
         w = w + t * direction[:d]
         b = b + t * direction[d]
-        margins = margins + t * step_margins
+        margins = candidate
         new_active = margins * y < 1.0
         same_active_set = t == 1.0 and np.array_equal(new_active, active)
         value, scaled = new_value, new_scaled

@@ -70,6 +70,17 @@ def test_select_runs_skips_incomplete_runs_and_keeps_the_newest_per_seed() -> No
         claims.select_runs([])
 
 
+def test_with_params_set_sets_dotted_keys_on_a_copy_and_refuses_unknown_ones() -> None:
+    params = {"base": {"seed": 0}, "mcbe": {"svm": {"C": 1.0}, "n_estimators": 5}}
+    changed = claims.with_params_set(params, {"mcbe.svm.C": 0.5, "base.seed": 3})
+    assert changed == {"base": {"seed": 3}, "mcbe": {"svm": {"C": 0.5}, "n_estimators": 5}}
+    assert params["mcbe"]["svm"]["C"] == 1.0 and params["base"]["seed"] == 0
+    with pytest.raises(claims.ClaimInputError, match="has no section 'train'"):
+        claims.with_params_set(params, {"train.epochs": 3})
+    with pytest.raises(claims.ClaimInputError, match=r"has no key 'mcbe\.svm\.kind'"):
+        claims.with_params_set(params, {"mcbe.svm.kind": "svc"})
+
+
 def test_parse_where_reads_values_as_yaml_and_refuses_malformed_conditions() -> None:
     assert claims.parse_where(["mcbe.encoder_placement=per_learner", "mcbe.n_estimators=5",
                                "mcbe.static_features=false"]) == {

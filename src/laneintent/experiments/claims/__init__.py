@@ -53,6 +53,7 @@ from laneintent.experiments.claims.runs import (
     run_from_files,
     seed_from_params,
     select_runs,
+    with_params_set,
 )
 from laneintent.experiments.claims.stats import (
     AT_LEAST,
@@ -124,4 +125,5 @@ __all__ = [
     "t_interval",
     "target_verdict",
     "verdict",
+    "with_params_set",
 ]

@@ -389,6 +389,32 @@ def parse_where(conditions: Sequence[str], option: str = "--where") -> dict[str,
     return where
 
 
+def with_params_set(params: Mapping[str, Any], values: Mapping[str, Any],
+                    option: str = "--set") -> dict[str, Any]:
+    """A deep copy of the parsed ``params`` with each dotted key of ``values`` (as
+    :func:`parse_where` returns them) set, as ``dvc exp run -S`` would.
+
+    Raises
+    ------
+    ClaimInputError
+        A key whose section or leaf ``params.yaml`` does not have.
+    """
+    import copy
+
+    result = copy.deepcopy(dict(params))
+    for key, value in values.items():
+        *path, leaf = key.split(".")
+        section = result
+        for part in path:
+            if not isinstance(section.get(part), dict):
+                raise ClaimInputError(f"{option} {key}: params.yaml has no section {part!r}")
+            section = section[part]
+        if leaf not in section:
+            raise ClaimInputError(f"{option} {key}: params.yaml has no key {key!r}")
+        section[leaf] = value
+    return result
+
+
 _MISSING = object()
 
 
