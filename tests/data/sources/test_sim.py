@@ -310,6 +310,11 @@ def test_sites_sharing_one_pool_give_the_tables_of_one_site_at_a_time(tmp_path: 
         simulations.add_site(site, tmp_path / f"shared-{site}")
     with simulations:
         shared = {site: list(simulations.recordings(site)) for site in ("us101", "i80")}
+        # Each run is read once: a second read is refused, not waited for forever.
+        with pytest.raises(RuntimeError, match=r"us101/.*was already read"):
+            next(simulations.recordings("us101"))
+        with pytest.raises(RuntimeError, match=r"i80/.*was already read"):
+            next(simulations.ngsim_rows("i80"))
     for site, tables in alone.items():
         assert [r.recording for r in shared[site]] == list(RECORDINGS[site])
         assert all(a.equals(b.table) for a, b in zip(tables, shared[site], strict=True))
@@ -336,7 +341,7 @@ def test_the_pool_hands_out_finished_runs_first_the_preferred_one_when_finished(
         ("quick", 0), ("failing", 3)}
     third = pool.collect(preferred=slow)
     assert third[0] is queued or third[0] is slow
-    rest = pool.collect(preferred=slow)
+    rest = pool.collect(preferred=queued if third[0] is slow else slow)
     assert {third[0].recording, rest[0].recording} == {"queued", "slow"}
     assert pool.collected == {slow, quick, failing, queued}
     # Among finished runs the preferred one comes first, whatever the pool order.
@@ -347,7 +352,25 @@ def test_the_pool_hands_out_finished_runs_first_the_preferred_one_when_finished(
         assert started.process is not None
         started.process.wait()
     assert pool.collect(preferred=late)[0] is late
-    assert pool.collect(preferred=late)[0] is early
+    assert pool.collect(preferred=early)[0] is early
+
+
+def test_the_pool_refuses_a_run_read_twice_instead_of_waiting_forever(tmp_path: Path) -> None:
+    runs = [_Run("us101", name, 0, tmp_path / f"{name}.fcd", tmp_path / f"{name}.log",
+                 [sys.executable, "-c", "pass"]) for name in ("first", "second")]
+    pool = _RunPool(runs, slots=2)
+    pool.launch()
+    assert pool.wait(runs[0]) == 0
+    assert pool.collected == {runs[0]}
+    # Read by wait (ngsim_rows), then wanted by collect (recordings) or wait again.
+    with pytest.raises(RuntimeError, match="us101/first: this SUMO run was already read"):
+        pool.collect(preferred=runs[0])
+    with pytest.raises(RuntimeError, match="us101/first: this SUMO run was already read"):
+        pool.wait(runs[0])
+    # Collected by collect, then waited for: the same refusal.
+    assert pool.collect(preferred=runs[1]) == (runs[1], 0)
+    with pytest.raises(RuntimeError, match="us101/second: this SUMO run was already read"):
+        pool.wait(runs[1])
 
 
 def test_reading_a_site_outside_the_context_is_refused() -> None:

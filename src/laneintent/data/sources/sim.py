@@ -395,19 +395,30 @@ class _RunPool:
                 run.process = subprocess.Popen(run.cmd, stdout=log, stderr=subprocess.STDOUT,
                                                preexec_fn=die_with_parent)
 
+    def _refuse_read_twice(self, run: _Run) -> None:
+        # A run's FCD is converted once and removed: waiting for it again would never return.
+        if run in self.collected:
+            raise RuntimeError(f"{run.site}/{run.recording}: this SUMO run was already read "
+                               "(read each site once per Simulations context)")
+
     def wait(self, run: _Run) -> int:
-        """Wait for ``run`` to finish (starting it when its turn comes); its exit code."""
+        """Wait for ``run`` to finish (starting it when its turn comes); its exit code. The
+        run counts as collected: it is read once, by :meth:`wait` or :meth:`collect`."""
+        self._refuse_read_twice(run)
         while run.process is None:
             # Runs start in pool order as slots free up; this one's turn comes.
             time.sleep(0.05)
             self.launch()
         code = run.process.wait()
+        self.collected.add(run)
         self.launch()
         return code
 
     def collect(self, preferred: _Run) -> tuple[_Run, int]:
         """Wait until a run not collected before has finished (starting runs as slots free
-        up); that run, ``preferred`` when it is among the finished ones, and its exit code."""
+        up); that run, ``preferred`` when it is among the finished ones, and its exit code.
+        ``preferred`` must not have been collected already."""
+        self._refuse_read_twice(preferred)
         while True:
             self.launch()
             finished = [run for run in self.runs if run not in self.collected
