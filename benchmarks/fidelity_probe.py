@@ -42,7 +42,12 @@ from laneintent.config import PreprocessConfig, parse_section
 from laneintent.data.reference import REFERENCE_SITE, load_reference_sample, reference_geometry
 from laneintent.data.windows.io import load_window_set
 from laneintent.evaluation.fidelity import compare, compare_moves, partial_lanes, window_measures
-from laneintent.experiments.transfer import reference_windows, table_moves, trajectory_moves
+from laneintent.experiments.transfer import (
+    reference_windows,
+    table_moves,
+    table_vehicle_hours,
+    trajectory_measures,
+)
 
 HEADLINE = ("speed", "space_headway", "lk_abs_v_y", "lk_abs_lane_offset")
 app = typer.Typer(add_completion=False, help=__doc__)
@@ -98,11 +103,13 @@ def main(
             moves = None
             if site == REFERENCE_SITE:
                 min_dwell = preprocess.min_dwell_frames
+                interim = reference_geometry().interim_lanes
+                _, simulated_moves, simulated_hours = trajectory_measures(
+                    sorted((data / "raw" / site).glob("*.parquet")), min_dwell, span)
                 moves = compare_moves(
-                    trajectory_moves(sorted((data / "raw" / site).glob("*.parquet")),
-                                     min_dwell, span),
-                    table_moves(sample.table, reference_geometry().interim_lanes, min_dwell),
-                    partial_lanes(reference_geometry()), 0.95)
+                    simulated_moves["sample_span"], table_moves(sample.table, interim, min_dwell),
+                    partial_lanes(reference_geometry()), 0.95,
+                    (simulated_hours["sample_span"], table_vehicle_hours(sample.table, interim)))
             results.append({
                 "variant": label, "overrides": overrides,
                 "recordings": recording_figures(data / "download.json", site),

@@ -64,6 +64,7 @@ from laneintent.experiments.transfer import (
     score_windows,
     table_moves,
     table_profiles,
+    table_vehicle_hours,
     trajectory_measures,
     with_added_noise,
 )
@@ -195,7 +196,7 @@ def fidelity_of(windows: Path, raw: Path, totals: dict[str, dict[str, float]], s
     geometry = reference_geometry()
     local_y = sample.table.column("local_y").to_numpy()
     span = (float(local_y.min()), float(local_y.max()))
-    simulated_profiles, simulated_moves = trajectory_measures(
+    simulated_profiles, simulated_moves, simulated_hours = trajectory_measures(
         site_recording_files(raw, site), preprocess.min_dwell_frames, span)
     profile = compare_profiles(
         simulated_profiles,
@@ -205,9 +206,11 @@ def fidelity_of(windows: Path, raw: Path, totals: dict[str, dict[str, float]], s
     if site == REFERENCE_SITE:  # lane ids of another road do not compare with US-101's
         real_moves = table_moves(sample.table, geometry.interim_lanes,
                                  preprocess.min_dwell_frames)
+        real_hours = table_vehicle_hours(sample.table, geometry.interim_lanes)
         moves = {"sample_span_m": [round(span[0], 1), round(span[1], 1)],
                  **{name: compare_moves(counts, real_moves, partial_lanes(geometry),
-                                        settings.bootstrap_level)
+                                        settings.bootstrap_level,
+                                        (simulated_hours[name], real_hours))
                     for name, counts in simulated_moves.items()}}
     report = fidelity_report(simulated_measures, real_measures, per_vehicle, direction, profile,
                              moves)

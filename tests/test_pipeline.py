@@ -104,6 +104,12 @@ def test_repro_produces_every_metric_and_says_the_data_is_simulated(repo: Path) 
     us101 = download["sites"]["us101"]["total"]
     assert profile["both"]["n_events_simulated"] == (us101["lane_changes_left"]
                                                      + us101["lane_changes_right"])
+    # How often changes happen: the sample's 35 in its (16,443 - 45 ramp rows) x 0.1 s, and
+    # the tiny scene's whole section, where all of download's US-101 changes lie.
+    whole = fidelity["lane_change_moves"]["whole_section"]["events_per_vehicle_hour"]["all"]
+    assert whole["real"]["events"] == 35
+    assert whole["real"]["rate"] == pytest.approx(35 / ((16443 - 45) * 0.1 / 3600), abs=1e-3)
+    assert whole["simulated"]["events"] == profile["both"]["n_events_simulated"]
     # Smoothing the noisy input takes most of the jitter's lateral "velocity" away again.
     noise = fidelity["added_noise_lk_abs_v_y"]
     assert noise["real_noisy"]["p50"] > noise["real_noisy_smoothed"]["p50"] > (

@@ -200,6 +200,45 @@ def test_compare_moves_distance_and_partial_lane_share() -> None:
         "total_variation"] == 0.0
     empty = compare_moves(simulated, {}, frozenset({6}), 0.95)
     assert empty["total_variation"] is None and empty["partial_lane_share"]["real"] is None
+    assert "events_per_vehicle_hour" not in out  # only with the vehicle-hours
+    # 10 simulated events in 2 h, 4 real in 0.5 h; outside lane 6: 2 and 3.
+    rates = compare_moves(simulated, real, frozenset({6}), 0.95, (2.0, 0.5))[
+        "events_per_vehicle_hour"]
+    assert rates["all"]["simulated"]["rate"] == 5.0 and rates["all"]["real"]["rate"] == 8.0
+    outside = rates["outside_partial_lanes"]
+    # Garwood's 95 % interval of 2 events is [0.2422, 7.2247]; over 2 h half that.
+    assert outside["simulated"] == {"events": 2, "rate": 1.0,
+                                    "ci_low": pytest.approx(0.1211, abs=1e-4),
+                                    "ci_high": pytest.approx(3.6123, abs=1e-4)}
+    assert outside["real"]["rate"] == 6.0 and outside["real"]["events"] == 3
+    # Garwood's 95 % interval of 4 events is [1.0899, 10.2416]; over 0.5 h twice that.
+    assert rates["all"]["real"]["ci_low"] == pytest.approx(2.1797, abs=1e-4)
+    assert rates["all"]["real"]["ci_high"] == pytest.approx(20.4832, abs=1e-4)
+
+
+def test_poisson_rate_interval_is_garwoods_exact_interval() -> None:
+    from laneintent.evaluation.fidelity import poisson_rate_interval
+
+    # Tabulated 95 % limits of a Poisson count: 0 -> [0, 3.689], 1 -> [0.0253, 5.572].
+    assert poisson_rate_interval(0, 1.0) == (0.0, pytest.approx(3.6889, abs=1e-4))
+    low, high = poisson_rate_interval(1, 2.0)
+    assert (low, high) == (pytest.approx(0.02532 / 2, abs=1e-5),
+                           pytest.approx(5.5716 / 2, abs=1e-4))
+    assert poisson_rate_interval(3, 0.0) is None
+    with pytest.raises(ValueError, match="events must be >= 0"):
+        poisson_rate_interval(-1, 1.0)
+
+
+def test_observed_vehicle_hours_count_rows_on_counted_lanes_inside_the_span() -> None:
+    from laneintent.evaluation.fidelity import observed_vehicle_hours
+
+    lane_id = np.array([1, 1, 7, 2, 2, 8])
+    local_y = np.array([0.0, 100.0, 50.0, 200.0, 300.0, 10.0])
+    # Ramps 7 and 8 do not count; 300 m lies outside the span: rows 0, 1 and 3, 0.1 s each.
+    assert observed_vehicle_hours(lane_id, local_y, {7, 8}, (0.0, 250.0)) == pytest.approx(
+        0.3 / 3600)
+    assert observed_vehicle_hours(lane_id, local_y, {7, 8}) == pytest.approx(0.4 / 3600)
+    assert observed_vehicle_hours(lane_id, local_y, set()) == pytest.approx(0.6 / 3600)
 
 
 def test_partial_lanes_are_the_non_ramp_lanes_along_part_of_the_section() -> None:

@@ -225,3 +225,13 @@ def test_fidelity_section_tables_where_the_lane_changes_happen() -> None:
                               "span), 0.300 (whole section).")
     assert "simulated 0.800 (sample span), 0.300 (whole section); real 0.250 [0.006, 0.806]" \
         in summary
+    assert not any(line.startswith("How often") for line in lines)  # no vehicle-hours given
+    moves["sample_span"] = compare_moves({"5>6": 6, "6>5": 2, "2>3": 2}, real, frozenset({6}),
+                                         0.95, (2.0, 0.5))
+    lines = lines_of(fidelity={"measures": {}, "lane_changes_per_vehicle": {},
+                               "lane_change_moves": moves})
+    rate = next(line for line in lines if line.startswith("How often"))
+    assert rate == ("How often: lane changes per vehicle-hour observed on the counted lanes of "
+                    "the sample span (simulated 2.000 h, real 0.500 h): simulated 5.000, real "
+                    "8.000 [2.180, 20.483]; outside lane 6: simulated 1.000, real 6.000 "
+                    "[1.237, 17.535] (95 % exact Poisson).")

@@ -120,8 +120,8 @@ def test_trajectory_measures_equal_the_per_table_measures(tmp_path) -> None:
         table_events,
         table_moves,
         table_profiles,
+        table_vehicle_hours,
         trajectory_measures,
-        trajectory_moves,
     )
 
     # The real sample written twice as recordings: each file's events found once must give
@@ -133,7 +133,7 @@ def test_trajectory_measures_equal_the_per_table_measures(tmp_path) -> None:
     for path in files:
         pq.write_table(table, path)
     span = (0.0, 150.0)
-    profiles, moves = trajectory_measures(files, 5, span)
+    profiles, moves, hours = trajectory_measures(files, 5, span)
     one = table_profiles(table, lanes, 5)
     assert profiles["left"].shape == (2 * len(one["left"]), one["left"].shape[1])
     np.testing.assert_array_equal(profiles["right"], np.vstack([one["right"]] * 2))
@@ -141,7 +141,11 @@ def test_trajectory_measures_equal_the_per_table_measures(tmp_path) -> None:
     assert sum(inside.values()) < sum(whole.values())  # the span leaves changes out
     assert moves["whole_section"] == {move: 2 * n for move, n in whole.items()}
     assert moves["sample_span"] == {move: 2 * n for move, n in inside.items()}
-    assert trajectory_moves(files, 5, span) == moves["sample_span"]
+    # The sample's 16,443 rows, less the 45 on its ramps (lanes 7, 8), at 0.1 s each.
+    assert table_vehicle_hours(table, lanes) == pytest.approx((16443 - 45) * 0.1 / 3600)
+    assert hours["whole_section"] == pytest.approx(2 * table_vehicle_hours(table, lanes))
+    assert 0 < hours["sample_span"] < hours["whole_section"]
+    assert hours["sample_span"] == pytest.approx(2 * table_vehicle_hours(table, lanes, span))
     # Events handed in are used as they are: none given, none counted.
     events = table_events(table, lanes, 5)
     assert len(events) == sum(whole.values()) == 35

@@ -39,6 +39,12 @@ here is a gap in what the model learns from:
     section, e.g. US-101's auxiliary lane) with the real share's exact binomial interval
     (:func:`lane_change_moves`, :func:`compare_moves`). The simulated events are counted
     where the real sample was recorded (its ``local_y`` span) and over the whole section.
+    With the vehicle-hours each side was observed on counted lanes
+    (:func:`observed_vehicle_hours`), also how often changes happen: events per vehicle-hour,
+    with the real rate's exact Poisson interval (:func:`poisson_rate_interval`), all events
+    and those outside the partial lanes. Unlike ``lane_changes_per_vehicle`` this does not
+    depend on how long each vehicle is watched: the real excerpts see a vehicle for ~6 s, the
+    simulated section for ~20-45 s.
 
 :func:`compare` gives both sides' quantiles, the ratio of medians and 90th percentiles, the
 Wasserstein-1 distance (in the measure's unit) and the two-sample Kolmogorov-Smirnov statistic.
@@ -331,14 +337,55 @@ def clopper_pearson(successes: int, trials: int, level: float = 0.95
     return low, high
 
 
+def observed_vehicle_hours(lane_id: np.ndarray, local_y: np.ndarray,
+                           interim_lanes: frozenset[int] | set[int],
+                           local_y_span: tuple[float, float] | None = None) -> float:
+    """Vehicle-hours of rows ``(N,)`` (one per vehicle and frame) on lanes whose changes count
+    (not ``interim_lanes``), inside ``local_y_span`` (m along the road) when given: the
+    exposure of a lane-change rate."""
+    keep = ~np.isin(np.asarray(lane_id), np.fromiter(interim_lanes, dtype=np.int64))
+    if local_y_span is not None:
+        at = np.asarray(local_y, dtype=np.float64)
+        keep &= (at >= local_y_span[0]) & (at <= local_y_span[1])
+    return float(np.count_nonzero(keep)) * FRAME_PERIOD_S / 3600.0
+
+
+def poisson_rate_interval(events: int, exposure: float, level: float = 0.95
+                          ) -> tuple[float, float] | None:
+    """The exact (Garwood) interval of the rate ``events / exposure``; ``None`` without
+    exposure. 0 events give [0, 3.69 / exposure] at 95 %."""
+    if exposure <= 0:
+        return None
+    if events < 0:
+        raise ValueError(f"events must be >= 0, not {events}")
+    alpha = 1.0 - level
+    low = 0.0 if events == 0 else float(scipy.stats.chi2.ppf(alpha / 2, 2 * events)) / 2
+    high = float(scipy.stats.chi2.ppf(1 - alpha / 2, 2 * events + 2)) / 2
+    return low / exposure, high / exposure
+
+
+def _round4(value: float | None) -> float | None:
+    return None if value is None else round(float(value), 4)
+
+
+def _rate(events: int, hours: float, level: float) -> dict[str, float | int | None]:
+    low, high = poisson_rate_interval(events, hours, level) or (None, None)
+    return {"events": int(events), "rate": _round4(events / hours) if hours > 0 else None,
+            "ci_low": _round4(low), "ci_high": _round4(high)}
+
+
 def compare_moves(simulated: Mapping[str, int], real: Mapping[str, int],
-                  partial_lanes: frozenset[int], level: float) -> dict[str, object]:
+                  partial_lanes: frozenset[int], level: float,
+                  vehicle_hours: tuple[float, float] | None = None) -> dict[str, object]:
     """Simulated against real :func:`lane_change_moves`.
 
     Returns both sides' event counts and move shares, the total variation distance between
     the shares (half the summed absolute difference: 0 = the same mix of moves, 1 = no move in
     common) and, for the moves that enter or leave one of ``partial_lanes``, both shares with
-    the real share's Clopper-Pearson interval at ``level``.
+    the real share's Clopper-Pearson interval at ``level``. Given ``vehicle_hours``
+    (simulated, real: :func:`observed_vehicle_hours` of the rows the events were counted in),
+    also ``events_per_vehicle_hour``: each side's rate with its exact Poisson interval at
+    ``level``, for all events and for those outside ``partial_lanes``.
     """
     n_sim, n_real = sum(simulated.values()), sum(real.values())
     moves = sorted(set(simulated) | set(real))
@@ -349,6 +396,18 @@ def compare_moves(simulated: Mapping[str, int], real: Mapping[str, int],
     sim_partial = sum(n for m, n in simulated.items() if _touches(m, partial_lanes))
     real_partial = sum(n for m, n in real.items() if _touches(m, partial_lanes))
     low, high = clopper_pearson(real_partial, n_real, level) or (None, None)
+    rates = {}
+    if vehicle_hours is not None:
+        sim_hours, real_hours = vehicle_hours
+        rates = {"events_per_vehicle_hour": {
+            "simulated_vehicle_hours": _round4(sim_hours),
+            "real_vehicle_hours": _round4(real_hours),
+            "all": {"simulated": _rate(n_sim, sim_hours, level),
+                    "real": _rate(n_real, real_hours, level)},
+            "outside_partial_lanes": {"simulated": _rate(n_sim - sim_partial, sim_hours, level),
+                                      "real": _rate(n_real - real_partial, real_hours, level)},
+            "level": level,
+        }}
     return {
         "n_events_simulated": int(n_sim),
         "n_events_real": int(n_real),
@@ -363,6 +422,7 @@ def compare_moves(simulated: Mapping[str, int], real: Mapping[str, int],
             "real_ci_high": None if high is None else round(high, 4),
             "level": level,
         },
+        **rates,
     }
 
 

@@ -333,7 +333,20 @@ def _moves(moves: Mapping[str, Any]) -> list[str]:
               f"{_f(share['simulated'])} (sample span), {_f(whole_share['simulated'])} "
               f"(whole section); real {_f(share['real'])} [{_f(share['real_ci_low'])}, "
               f"{_f(share['real_ci_high'])}] ({level} % exact binomial).", ""]
+    rates = span.get("events_per_vehicle_hour")
+    if rates:
+        every, outside = rates["all"], rates["outside_partial_lanes"]
+        lines += ["How often: lane changes per vehicle-hour observed on the counted lanes of "
+                  f"the sample span (simulated {_f(rates['simulated_vehicle_hours'])} h, real "
+                  f"{_f(rates['real_vehicle_hours'])} h): simulated "
+                  f"{_f(every['simulated']['rate'])}, real {_rate_cell(every['real'])}; "
+                  f"outside lane {partial}: simulated {_f(outside['simulated']['rate'])}, real "
+                  f"{_rate_cell(outside['real'])} ({level} % exact Poisson).", ""]
     return lines
+
+
+def _rate_cell(rate: Mapping[str, Any]) -> str:
+    return f"{_f(rate['rate'])} [{_f(rate['ci_low'])}, {_f(rate['ci_high'])}]"
 
 
 def _events_cell(events: Mapping[str, Any] | None) -> str:

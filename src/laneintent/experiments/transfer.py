@@ -33,6 +33,7 @@ from laneintent.evaluation.fidelity import (
     PROFILE_OFFSETS_S,
     lane_change_moves,
     lane_change_profiles,
+    observed_vehicle_hours,
 )
 from laneintent.evaluation.metrics import LK, bootstrap_interval, lk_false_alarm_rate
 from laneintent.evaluation.summary import (
@@ -223,30 +224,30 @@ def table_moves(table: pa.Table, interim_lanes: frozenset[int], min_dwell_frames
                              events=events)
 
 
+def table_vehicle_hours(table: pa.Table, interim_lanes: frozenset[int],
+                        local_y_span: tuple[float, float] | None = None) -> float:
+    """:func:`observed_vehicle_hours` of one canonical trajectory table."""
+    return observed_vehicle_hours(table.column("lane_id").to_numpy(),
+                                  table.column("local_y").to_numpy(), interim_lanes,
+                                  local_y_span)
+
+
 def _add_counts(total: dict[str, int], counts: dict[str, int]) -> None:
     for move, n in counts.items():
         total[move] = total.get(move, 0) + n
 
 
-def trajectory_moves(files: list[Path], min_dwell_frames: int,
-                     local_y_span: tuple[float, float] | None = None) -> dict[str, int]:
-    """:func:`lane_change_moves` summed over several recordings (trajectory files)."""
-    moves: dict[str, int] = {}
-    for path in files:
-        geometry = geometry_for_recording(path)
-        _add_counts(moves, table_moves(read_trajectories(path, geometry), geometry.interim_lanes,
-                                       min_dwell_frames, local_y_span))
-    return dict(sorted(moves.items()))
-
-
 def trajectory_measures(files: list[Path], min_dwell_frames: int,
                         local_y_span: tuple[float, float]
-                        ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, int]]]:
+                        ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, int]],
+                                   dict[str, float]]:
     """Over several recordings (trajectory files, each read and searched for lane changes
-    once): the stacked :func:`lane_change_profiles` and the :func:`lane_change_moves` inside
-    ``local_y_span`` (``sample_span``) and over the whole section (``whole_section``)."""
+    once): the stacked :func:`lane_change_profiles`, and the :func:`lane_change_moves` and
+    :func:`observed_vehicle_hours` inside ``local_y_span`` (``sample_span``) and over the
+    whole section (``whole_section``)."""
     parts = []
     moves: dict[str, dict[str, int]] = {"sample_span": {}, "whole_section": {}}
+    hours = {"sample_span": 0.0, "whole_section": 0.0}
     for path in files:
         geometry = geometry_for_recording(path)
         table = read_trajectories(path, geometry)
@@ -255,6 +256,8 @@ def trajectory_measures(files: list[Path], min_dwell_frames: int,
         parts.append(table_profiles(table, lanes, min_dwell_frames, events))
         for name, span in (("sample_span", local_y_span), ("whole_section", None)):
             _add_counts(moves[name], table_moves(table, lanes, min_dwell_frames, span, events))
+            hours[name] += table_vehicle_hours(table, lanes, span)
     profiles = {side: np.vstack([p[side] for p in parts]).reshape(-1, len(PROFILE_OFFSETS_S))
                 for side in ("left", "right")}
-    return profiles, {name: dict(sorted(counts.items())) for name, counts in moves.items()}
+    return (profiles, {name: dict(sorted(counts.items())) for name, counts in moves.items()},
+            hours)
