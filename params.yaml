@@ -26,9 +26,11 @@ download:
     i80_bottleneck_speed_m_s: [8.0, 6.0, 7.0]
     # Ramp traffic fitted to where the real sample's lane changes happen (metrics/fidelity.json
     # lane_change_moves, local_y 0-287 m): 0.04 -> 0.01 takes the share of changes into or out of
-    # the auxiliary lane 0.43 -> 0.25 (real 0.09 [0.02, 0.23]), changes per vehicle 0.21-0.25 ->
-    # 0.09-0.12 per recording (real sample 0.12; REFERENCE's paper-derived 0.15-0.2) and left per
-    # right 1.6 -> 1.3 (real 1.3) on US-101 (metrics/fidelity_probe_ramps.json, seed 0); real
+    # the auxiliary lane 0.43 -> 0.25 (real 0.09 [0.02, 0.23]; what is left are the off-ramp
+    # vehicles' 5>6 moves) and left per right 1.6 -> 1.3 (real 1.3) on US-101
+    # (metrics/fidelity_probe_ramps.json, seed 0); it costs changes per vehicle 0.21-0.25 ->
+    # 0.09-0.12 per recording against REFERENCE's paper-derived 0.15-0.2 (the real sample's 0.12
+    # is per ~6 s of excerpt, not comparable: README "How often lanes are changed"); real
     # balanced accuracy over seeds 0-9 0.792 -> 0.833, paired +0.041 [+0.016, +0.066], LCR recall
     # 0.689 -> 0.748 (metrics/seed_spread_ramps_001.json; README "Real roads").
     us101_ramp_share: 0.01    # on-ramp inflow / mainline inflow

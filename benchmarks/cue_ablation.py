@@ -21,6 +21,11 @@ that git revision or DVC experiment (``dvc exp show``'s commit), read from the D
     python benchmarks/cue_ablation.py                      # the workspace's models (dvc repro)
     python benchmarks/cue_ablation.py --rev HEAD --rev 84c5c56 --rev 58d1fc1
 
+Or the models a ``benchmarks/seed_spread.py --workdir`` run left (a cell's ``params.yaml``,
+``models/`` and ``windows/``), without DVC experiments; ``--cell .`` is the workspace::
+
+    python benchmarks/cue_ablation.py --cell . --cell /tmp/spread/data-1-*/model-1
+
 About 20 s per model and group on 2 cores (9 groups + intact: ~3 min per model).
 """
 
@@ -132,6 +137,20 @@ def fetch_rev(rev: str, scratch: Path) -> tuple[Path, Path, dict]:
     return target / "models", target / "data" / "windows", params
 
 
+def cell_inputs(cell: Path) -> tuple[Path, Path, dict]:
+    """``models/``, the windows and params of a trained cell: a ``seed_spread.py`` cell
+    (``windows/``) or a pipeline checkout (``data/windows``)."""
+    windows = next((cell / name for name in ("windows", "data/windows")
+                    if (cell / name).is_dir()), None)
+    missing = [str(path) for path in (cell / "params.yaml", cell / "models" / "ae",
+                                      cell / "models" / "mcbe") if not path.exists()]
+    if windows is None:
+        missing.append(f"{cell / 'windows'} (or {cell / 'data' / 'windows'})")
+    if missing:
+        raise typer.BadParameter(f"{cell}: not a trained cell, missing {', '.join(missing)}")
+    return cell / "models", windows, yaml.safe_load((cell / "params.yaml").read_text())
+
+
 def summary(runs: list[dict]) -> dict[str, dict[str, dict[str, float | None]]]:
     """Per group, over the runs: the simulated and real drops and the real minus simulated
     drop, each as mean, range and 95 % t interval (over model seeds, on the one real sample:
@@ -158,6 +177,9 @@ def main(
     rev: list[str] = typer.Option([], help="Git revision / DVC experiment commit whose "
                                   "trained models to read from the DVC cache (repeatable); "
                                   "none: the workspace's models/ and data/windows."),
+    cell: list[Path] = typer.Option([], help="Directory of trained models with their "
+                                    "params.yaml, models/ and windows/ (a seed_spread.py "
+                                    "cell) or data/windows (a checkout; repeatable)."),
     params: Path = typer.Option(ROOT / "params.yaml", help="params.yaml (workspace models)."),
     out: Path = typer.Option(ROOT / "metrics" / "cue_ablation.json"),
 ) -> None:
@@ -165,10 +187,14 @@ def main(
     started = time.perf_counter()
     runs = []
     with tempfile.TemporaryDirectory(prefix="laneintent-cues-") as scratch:
-        if not rev:
+        cells = [cell_inputs(directory) for directory in cell]
+        if not rev and not cell:
             typer.echo("workspace", err=True)
             runs.append({"rev": "workspace", **ablate(ROOT / "models", ROOT / "data" / "windows",
                                                       yaml.safe_load(params.read_text()))})
+        for directory, (models, windows, cell_params) in zip(cell, cells, strict=True):
+            typer.echo(str(directory), err=True)
+            runs.append({"rev": str(directory), **ablate(models, windows, cell_params)})
         for revision in rev:
             typer.echo(revision, err=True)
             models, windows, rev_params = fetch_rev(revision, Path(scratch))
