@@ -41,9 +41,18 @@ from laneintent.artifacts import write_json
 from laneintent.config import PreprocessConfig, parse_section
 from laneintent.data.reference import REFERENCE_SITE, load_reference_sample, reference_geometry
 from laneintent.data.windows.io import load_window_set
-from laneintent.evaluation.fidelity import compare, compare_moves, partial_lanes, window_measures
+from laneintent.evaluation.fidelity import (
+    compare,
+    compare_lateral_motion,
+    compare_moves,
+    neighbour_measures,
+    partial_lanes,
+    window_measures,
+)
 from laneintent.experiments.transfer import (
     reference_windows,
+    table_events,
+    table_lateral_motion,
     table_moves,
     table_vehicle_hours,
     trajectory_measures,
@@ -92,39 +101,49 @@ def main(
                                        "preprocess")
             key = json.dumps(variant_params["preprocess"], sort_keys=True)
             if key not in real_cache:
-                real_cache[key] = window_measures(
-                    reference_windows(sample.table, reference_geometry(), preprocess, seed),
-                    preprocess.synthetic_ahead_m)
-            simulated = window_measures(load_window_set([windows / f"{site}.parquet"], None),
-                                        preprocess.synthetic_ahead_m)
-            distances = compare(simulated, real_cache[key])
+                real_windows = reference_windows(sample.table, reference_geometry(), preprocess,
+                                                 seed)
+                real_cache[key] = (window_measures(real_windows, preprocess.synthetic_ahead_m),
+                                   neighbour_measures(real_windows))
+            simulated_windows = load_window_set([windows / f"{site}.parquet"], None)
+            simulated = window_measures(simulated_windows, preprocess.synthetic_ahead_m)
+            distances = compare(simulated, real_cache[key][0])
+            neighbours = compare(neighbour_measures(simulated_windows), real_cache[key][1])
             summed_ks = float(np.sum([m["ks"] for m in distances.values()
                                       if m["ks"] is not None]))
-            moves = None
+            moves = lateral = None
             if site == REFERENCE_SITE:
                 min_dwell = preprocess.min_dwell_frames
                 interim = reference_geometry().interim_lanes
-                _, simulated_moves, simulated_hours = trajectory_measures(
+                simulated = trajectory_measures(
                     sorted((data / "raw" / site).glob("*.parquet")), min_dwell, span)
+                lateral = compare_lateral_motion(simulated.lateral, table_lateral_motion(
+                    sample.table, interim, table_events(sample.table, interim, min_dwell)))
                 moves = compare_moves(
-                    simulated_moves["sample_span"], table_moves(sample.table, interim, min_dwell),
+                    simulated.moves["sample_span"], table_moves(sample.table, interim, min_dwell),
                     partial_lanes(reference_geometry()), 0.95,
-                    (simulated_hours["sample_span"], table_vehicle_hours(sample.table, interim)))
+                    (simulated.vehicle_hours["sample_span"],
+                     table_vehicle_hours(sample.table, interim)))
             results.append({
                 "variant": label, "overrides": overrides,
                 "recordings": recording_figures(data / "download.json", site),
                 "measures": {name: distances[name] for name in HEADLINE},
                 "summed_ks": round(summed_ks, 4),
                 "lane_change_moves": moves,
+                "neighbour_lateral": neighbours,
+                "vehicle_lateral": lateral,
                 "n_measures": sum(m["ks"] is not None for m in distances.values()),
             })
             speed = distances["speed"]
+            neighbour_p90 = "/".join(f"{m['simulated']['p90']}" for m in neighbours.values())
             typer.echo(f"{label}: speed p50 {speed['simulated']['p50']} (real "
                        f"{speed['real']['p50']}), KS {speed['ks']}; summed KS "
                        f"{summed_ks:.3f}" + ("" if moves is None else
                                              f"; moves TV {moves['total_variation']}, "
                                              f"partial-lane share "
-                                             f"{moves['partial_lane_share']['simulated']}"),
+                                             f"{moves['partial_lane_share']['simulated']}")
+                       + f"; LK |v_y| p90 {distances['lk_abs_v_y']['simulated']['p90']}, "
+                         f"neighbours' |dvy| p90 {neighbour_p90}",
                        err=True)
     write_json({
         "study": f"simulation variants against the real sample ({site}), windows only",

@@ -41,10 +41,12 @@ from laneintent.data.stats import trajectory_figures
 from laneintent.data.windows.io import WindowSet, load_window_set
 from laneintent.errors import DataError
 from laneintent.evaluation.fidelity import (
+    compare_lateral_motion,
     compare_moves,
     compare_profiles,
     direction_balance,
     fidelity_report,
+    neighbour_measures,
     noise_shift,
     partial_lanes,
     window_measures,
@@ -62,6 +64,8 @@ from laneintent.experiments.transfer import (
     headline,
     reference_windows,
     score_windows,
+    table_events,
+    table_lateral_motion,
     table_moves,
     table_profiles,
     table_vehicle_hours,
@@ -196,24 +200,31 @@ def fidelity_of(windows: Path, raw: Path, totals: dict[str, dict[str, float]], s
     geometry = reference_geometry()
     local_y = sample.table.column("local_y").to_numpy()
     span = (float(local_y.min()), float(local_y.max()))
-    simulated_profiles, simulated_moves, simulated_hours = trajectory_measures(
-        site_recording_files(raw, site), preprocess.min_dwell_frames, span)
+    simulated = trajectory_measures(site_recording_files(raw, site),
+                                    preprocess.min_dwell_frames, span)
+    real_events = table_events(sample.table, geometry.interim_lanes, preprocess.min_dwell_frames)
     profile = compare_profiles(
-        simulated_profiles,
-        table_profiles(sample.table, geometry.interim_lanes, preprocess.min_dwell_frames),
+        simulated.profiles,
+        table_profiles(sample.table, geometry.interim_lanes, preprocess.min_dwell_frames,
+                       real_events),
         resamples=settings.bootstrap_resamples, level=settings.bootstrap_level, seed=seed)
     moves = None
     if site == REFERENCE_SITE:  # lane ids of another road do not compare with US-101's
         real_moves = table_moves(sample.table, geometry.interim_lanes,
-                                 preprocess.min_dwell_frames)
+                                 preprocess.min_dwell_frames, events=real_events)
         real_hours = table_vehicle_hours(sample.table, geometry.interim_lanes)
         moves = {"sample_span_m": [round(span[0], 1), round(span[1], 1)],
                  **{name: compare_moves(counts, real_moves, partial_lanes(geometry),
                                         settings.bootstrap_level,
-                                        (simulated_hours[name], real_hours))
-                    for name, counts in simulated_moves.items()}}
+                                        (simulated.vehicle_hours[name], real_hours))
+                    for name, counts in simulated.moves.items()}}
     report = fidelity_report(simulated_measures, real_measures, per_vehicle, direction, profile,
-                             moves)
+                             moves, (neighbour_measures(simulated_windows),
+                                     neighbour_measures(real_windows["clean"])),
+                             compare_lateral_motion(
+                                 simulated.lateral,
+                                 table_lateral_motion(sample.table, geometry.interim_lanes,
+                                                      real_events)))
     # Why the added noise raises LK false alarms, and what smoothing the input leaves of it:
     # the |v_y| lane keepers show the classifier.
     variants = {"real": real_measures["lk_abs_v_y"]}

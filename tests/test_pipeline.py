@@ -110,6 +110,15 @@ def test_repro_produces_every_metric_and_says_the_data_is_simulated(repo: Path) 
     assert whole["real"]["events"] == 35
     assert whole["real"]["rate"] == pytest.approx(35 / ((16443 - 45) * 0.1 / 3600), abs=1e-3)
     assert whole["simulated"]["events"] == profile["both"]["n_events_simulated"]
+    # Every vehicle's frames of the sample with a v_y on a counted lane: its 16,443 rows less
+    # each of the 288 tracks' first row and the ramp rows; 998 of them within 2 s of a change.
+    lateral = fidelity["vehicle_lateral"]["measures"]
+    assert lateral["abs_v_y_near_changes"]["n_real"] == 998
+    assert lateral["abs_v_y_away_from_changes"]["n_real"] + 998 == 16111
+    assert fidelity["vehicle_lateral"]["time_share_near_changes"]["real"] == round(998 / 16111, 4)
+    # The neighbours of the sample's 242 LK windows, by lane.
+    assert {name: m["n_real"] for name, m in fidelity["neighbour_lateral"].items()} == {
+        "own_lane_abs_dvy_lk": 382, "left_lane_abs_dvy_lk": 485, "right_lane_abs_dvy_lk": 487}
     # Smoothing the noisy input takes most of the jitter's lateral "velocity" away again.
     noise = fidelity["added_noise_lk_abs_v_y"]
     assert noise["real_noisy"]["p50"] > noise["real_noisy_smoothed"]["p50"] > (

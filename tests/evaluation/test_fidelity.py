@@ -41,6 +41,33 @@ def test_window_measures_read_the_last_step_per_class_and_ttlc_bin() -> None:
     np.testing.assert_allclose(m["space_headway"], [25.0, 40.0, 12.0])  # synthetic 100 m out
 
 
+def test_neighbour_measures_pool_the_real_neighbours_of_lane_keepers_by_lane() -> None:
+    from laneintent.evaluation.fidelity import neighbour_measures
+
+    windows = _windows()
+    seq, f = windows.sequences, FEATURE_NAMES.index
+    # Window 0 (LK): a preceding vehicle drifting left, a right neighbour moving only
+    # longitudinally until the last step; every other slot synthetic (all zeros).
+    seq[0, :, f("preceding_dvx")] = 1.0
+    seq[0, -1, f("preceding_dvy")] = -0.4
+    seq[0, :, f("right_following_dvx")] = -2.0
+    seq[0, -1, f("right_following_dvy")] = 0.3
+    # Window 1 (LK): a left neighbour whose dvy is 0 at the last step but not before (real).
+    seq[1, 5, f("left_dvy")] = 0.2
+    # Window 2 (LCL): never read.
+    seq[2, :, f("left_preceding_dvy")] = 5.0
+    m = neighbour_measures(windows)
+    assert set(m) == {"own_lane_abs_dvy_lk", "left_lane_abs_dvy_lk", "right_lane_abs_dvy_lk"}
+    np.testing.assert_allclose(m["own_lane_abs_dvy_lk"], [0.4], rtol=1e-6)
+    np.testing.assert_allclose(m["left_lane_abs_dvy_lk"], [0.0])
+    np.testing.assert_allclose(m["right_lane_abs_dvy_lk"], [0.3], rtol=1e-6)
+    # Through the report: compared like the window measures, under its own key.
+    report = fidelity_report(window_measures(windows, 100.0), window_measures(windows, 100.0),
+                             {}, neighbours=(m, m))
+    assert report["neighbour_lateral"]["own_lane_abs_dvy_lk"]["ks"] == 0.0
+    assert "neighbour_lateral" not in fidelity_report({}, {}, {})
+
+
 def test_compare_quantiles_ratios_and_distances() -> None:
     sim = {"a": np.arange(0.0, 11.0), "b": np.array([]), "only_sim": np.ones(3)}
     real = {"a": np.arange(0.0, 11.0) + 2.0, "b": np.ones(4)}
@@ -247,3 +274,31 @@ def test_partial_lanes_are_the_non_ramp_lanes_along_part_of_the_section() -> Non
 
     # US-101: lane 6 is the auxiliary lane (157.6-441.5 m); 7 and 8 are ramps.
     assert partial_lanes(reference_geometry()) == frozenset({6})
+
+
+def test_vehicle_lateral_motion_splits_every_frame_by_its_distance_to_a_change() -> None:
+    from laneintent.data.lanechanges import find_lane_changes
+    from laneintent.evaluation.fidelity import compare_lateral_motion, vehicle_lateral_motion
+
+    # Vehicle 1: no change, a missing frame (4) and a last row on the ramp (lane 7).
+    # Vehicle 2: 0.05 m per frame to the side (0.5 m/s), lane 2 -> 3 at frame 30.
+    vehicle = np.r_[np.full(6, 1), np.full(50, 2)]
+    frame = np.r_[[0, 1, 2, 3, 5, 6], np.arange(50)]
+    local_x = np.r_[[0.0, 0.01, 0.03, 0.03, 0.05, 0.05], 0.05 * np.arange(50)]
+    lane = np.r_[[1, 1, 1, 1, 1, 7], np.where(np.arange(50) < 30, 2, 3)]
+    local_y = np.r_[np.zeros(6), np.arange(50.0)]
+    events = find_lane_changes(vehicle, frame, lane, {7}, 5)
+    assert list(events.row) == [36]
+    motion = vehicle_lateral_motion(vehicle, frame, local_x, lane, local_y, {7}, events)
+    # Vehicle 1: 0.1, 0.2, 0, then 0.02 m over the 0.2 s gap; its first row has no v_y.
+    # Vehicle 2: frames 1-9 away, 10-49 within 2 s (20 frames) of frame 30.
+    np.testing.assert_allclose(motion["away"], [0.1, 0.2, 0.0, 0.1] + [0.5] * 9, atol=1e-9)
+    np.testing.assert_allclose(motion["near"], [0.5] * 40, atol=1e-9)
+    inside = vehicle_lateral_motion(vehicle, frame, local_x, lane, local_y, {7}, events,
+                                    (0.0, 19.5))
+    assert (len(inside["away"]), len(inside["near"])) == (13, 10)
+    compared = compare_lateral_motion(motion, inside)
+    assert compared["time_share_near_changes"] == {"simulated": round(40 / 53, 4),
+                                                   "real": round(10 / 23, 4)}
+    assert set(compared["measures"]) == {"abs_v_y_away_from_changes", "abs_v_y_near_changes"}
+    assert compared["measures"]["abs_v_y_near_changes"]["real"]["p50"] == 0.5

@@ -136,6 +136,27 @@ def test_imbalance_transfer_and_fidelity_sections() -> None:
     assert ("Real lane-change events: 9 with windows (8 observed at TTLC ≥ 1s, 7 observed at "
             "TTLC ≥ 2s); the median lead among events observed at TTLC ≥ 1s: 2.400 s, 2s: – s."
             in without)
+    assert not any(line.startswith("| neighbours:") for line in lines)
+    fidelity["neighbour_lateral"] = {"own_lane_abs_dvy_lk": {
+        "n_simulated": 30, "n_real": 4, "simulated": {"p50": 0.15, "p90": 0.46},
+        "real": {"p50": 0.22, "p90": 0.89}, "wasserstein": 0.1, "ks": 0.19}}
+    neighbours = lines_of(fidelity=fidelity)
+    speed = neighbours.index("| speed | 10 | 20 | 14.000 | 15.000 | 20.000 | 21.000 | 0.500 "
+                             "| 0.100 |")
+    assert neighbours[speed + 1] == ("| neighbours: own_lane_abs_dvy_lk | 30 | 4 | 0.150 | "
+                                     "0.220 | 0.460 | 0.890 | 0.100 | 0.190 |")
+    assert not any(line.startswith("Every vehicle's |v_y|") for line in neighbours)
+    fidelity["vehicle_lateral"] = {
+        "near_change_s": 2.0, "time_share_near_changes": {"simulated": 0.012, "real": 0.062},
+        "measures": {"abs_v_y_away_from_changes": {
+            "n_simulated": 50, "n_real": 5, "simulated": {"p50": 0.12, "p90": 0.36},
+            "real": {"p50": 0.14, "p90": 0.54}, "wasserstein": 0.05, "ks": 0.11}}}
+    lateral = next(line for line in lines_of(fidelity=fidelity)
+                   if line.startswith("Every vehicle's |v_y|"))
+    assert lateral == ("Every vehicle's |v_y| (m/s, median / 90th percentile) at every frame of "
+                       "the sample's stretch, away from changes: simulated 0.120 / 0.360, real "
+                       "0.140 / 0.540 (KS 0.110). Share of vehicle-time within 2 s of a change: "
+                       "simulated 0.012, real 0.062.")
     transfer["clean"]["events"]["median_observed_s"] = 2.9
     spanned = lines_of(imbalance=imbalance, transfer=transfer, fidelity=fidelity)
     assert ("Real lane-change events: 9 with windows (8 observed at TTLC ≥ 1s, 7 observed at "

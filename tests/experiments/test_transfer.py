@@ -118,6 +118,7 @@ def test_trajectory_measures_equal_the_per_table_measures(tmp_path) -> None:
     from laneintent.data.reference import load_reference_sample, reference_geometry
     from laneintent.experiments.transfer import (
         table_events,
+        table_lateral_motion,
         table_moves,
         table_profiles,
         table_vehicle_hours,
@@ -133,7 +134,8 @@ def test_trajectory_measures_equal_the_per_table_measures(tmp_path) -> None:
     for path in files:
         pq.write_table(table, path)
     span = (0.0, 150.0)
-    profiles, moves, hours = trajectory_measures(files, 5, span)
+    measured = trajectory_measures(files, 5, span)
+    profiles, moves, hours = measured.profiles, measured.moves, measured.vehicle_hours
     one = table_profiles(table, lanes, 5)
     assert profiles["left"].shape == (2 * len(one["left"]), one["left"].shape[1])
     np.testing.assert_array_equal(profiles["right"], np.vstack([one["right"]] * 2))
@@ -146,6 +148,10 @@ def test_trajectory_measures_equal_the_per_table_measures(tmp_path) -> None:
     assert hours["whole_section"] == pytest.approx(2 * table_vehicle_hours(table, lanes))
     assert 0 < hours["sample_span"] < hours["whole_section"]
     assert hours["sample_span"] == pytest.approx(2 * table_vehicle_hours(table, lanes, span))
+    # The lateral motion inside the span, both files stacked.
+    one_lateral = table_lateral_motion(table, lanes, table_events(table, lanes, 5), span)
+    for key in ("away", "near"):
+        np.testing.assert_array_equal(measured.lateral[key], np.tile(one_lateral[key], 2))
     # Events handed in are used as they are: none given, none counted.
     events = table_events(table, lanes, 5)
     assert len(events) == sum(whole.values()) == 35

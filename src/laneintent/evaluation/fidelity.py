@@ -19,6 +19,15 @@ here is a gap in what the model learns from:
     Δx to a real preceding vehicle (m; synthetic ones excluded).
 ``lane_changes_per_vehicle``
     From the trajectory tables: events per vehicle (a single number per side).
+``neighbour_lateral`` (:func:`neighbour_measures`)
+    ``<own|left|right>_lane_abs_dvy_lk``: |dvy| of the surrounding vehicles of lane-keeping
+    windows at the last step, by the lane the neighbour is in, real neighbours only (the
+    synthetic ones stand still relative to the TV). What the TV reads of the traffic beside
+    it moving sideways; neighbours mid-change fill the upper tail.
+``vehicle_lateral`` (:func:`vehicle_lateral_motion`)
+    Every vehicle's |v_y| at every frame of the real sample's stretch (not only the windows'
+    TVs), away from and within :data:`NEAR_CHANGE_S` of one of its lane changes, and the share
+    of vehicle-time near a change: what the neighbour measures mix, taken apart.
 ``lane_change_direction``
     Per site, left and right lane-change events and left changes per right change: simulated,
     the real sample (US-101 only) and the paper-derived target
@@ -79,6 +88,18 @@ _V_X = FEATURE_NAMES.index("v_x")
 _PRECEDING_DX = FEATURE_NAMES.index("preceding_dx")
 
 
+NEIGHBOUR_LANES = {
+    "own_lane": ("preceding", "following"),
+    "left_lane": ("left", "left_preceding", "left_following"),
+    "right_lane": ("right", "right_preceding", "right_following"),
+}
+"""The surrounding-vehicle slots of each lane, for :func:`neighbour_measures`."""
+
+
+NEAR_CHANGE_S = 2.0
+"""A frame this close (s) to one of its vehicle's lane changes is *near* it."""
+
+
 def bin_name(low: float, high: float) -> str:
     return f"ttlc_{low:g}_{high:g}"
 
@@ -104,6 +125,83 @@ def window_measures(windows: WindowSet, synthetic_ahead_m: float) -> dict[str, n
     dx = last[:, _PRECEDING_DX]
     measures["space_headway"] = dx[~np.isclose(dx, synthetic_ahead_m)].astype(np.float64)
     return {name: np.asarray(values, dtype=np.float64) for name, values in measures.items()}
+
+
+def neighbour_measures(windows: WindowSet) -> dict[str, np.ndarray]:
+    """``<lane>_abs_dvy_lk`` (module docstring), one array each: the last step's |dvy| of
+    every real surrounding vehicle of the LK windows in the :data:`NEIGHBOUR_LANES` slots.
+
+    A slot is synthetic when its ``dvx`` and ``dvy`` are 0 at every step (a vehicle moving
+    with the TV: :mod:`laneintent.data.windows.features`); a real one never is.
+    """
+    lk = windows.sequences[windows.labels == LK]
+    measures = {}
+    for lane, slots in NEIGHBOUR_LANES.items():
+        values = []
+        for slot in slots:
+            dvx = lk[:, :, FEATURE_NAMES.index(f"{slot}_dvx")]
+            dvy = lk[:, :, FEATURE_NAMES.index(f"{slot}_dvy")]
+            real = ~((dvx == 0).all(axis=1) & (dvy == 0).all(axis=1))
+            values.append(np.abs(dvy[real, -1]))
+        measures[f"{lane}_abs_dvy_lk"] = np.concatenate(values).astype(np.float64)
+    return measures
+
+
+def vehicle_lateral_motion(vehicle: np.ndarray, frame: np.ndarray, local_x: np.ndarray,
+                           lane_id: np.ndarray, local_y: np.ndarray,
+                           interim_lanes: frozenset[int] | set[int], events: LaneChangeEvents,
+                           local_y_span: tuple[float, float] | None = None
+                           ) -> dict[str, np.ndarray]:
+    """|v_y| (m/s) of every frame ``(N,)`` on a counted lane (not ``interim_lanes``; inside
+    ``local_y_span`` when given), split into ``"away"`` and ``"near"`` (within
+    :data:`NEAR_CHANGE_S` of one of the vehicle's ``events``).
+
+    Rows sorted by (vehicle, frame); ``v_y`` is the backward difference of ``local_x`` over the
+    frame step, as ``preprocess`` computes it; a track's first row has none and is left out.
+    """
+    vehicle, frame = np.asarray(vehicle), np.asarray(frame, dtype=np.int64)
+    local_x = np.asarray(local_x, dtype=np.float64)
+    n = len(vehicle)
+    same_track = np.zeros(n, dtype=bool)
+    same_track[1:] = vehicle[1:] == vehicle[:-1]
+    v_y = np.full(n, np.nan)
+    step = np.maximum(np.diff(frame), 1) * FRAME_PERIOD_S
+    v_y[1:] = np.where(same_track[1:], np.diff(local_x) / step, np.nan)
+    # Near: the vehicle's closest event frame at most NEAR_CHANGE_S away. One key per (vehicle,
+    # frame) on a line where different vehicles lie further apart than any window.
+    _, vehicle_index = np.unique(vehicle, return_inverse=True)
+    reach = round(NEAR_CHANGE_S / FRAME_PERIOD_S)
+    spacing = int(frame.max() - frame.min()) + 2 * reach + 1 if n else 1
+    key = vehicle_index.astype(np.int64) * spacing + (frame - (frame.min() if n else 0))
+    near = np.zeros(n, dtype=bool)
+    if len(events.row):
+        event_key = np.sort(key[np.asarray(events.row)])
+        at = np.searchsorted(event_key, key)
+        for neighbour in (np.clip(at - 1, 0, None), np.clip(at, None, len(event_key) - 1)):
+            near |= np.abs(event_key[neighbour] - key) <= reach
+    keep = ~np.isnan(v_y) & ~np.isin(np.asarray(lane_id),
+                                     np.fromiter(interim_lanes, dtype=np.int64))
+    if local_y_span is not None:
+        at_y = np.asarray(local_y, dtype=np.float64)
+        keep &= (at_y >= local_y_span[0]) & (at_y <= local_y_span[1])
+    return {"away": np.abs(v_y[keep & ~near]), "near": np.abs(v_y[keep & near])}
+
+
+def compare_lateral_motion(simulated: Mapping[str, np.ndarray], real: Mapping[str, np.ndarray]
+                           ) -> dict[str, object]:
+    """Simulated against real :func:`vehicle_lateral_motion`: both |v_y| splits compared and
+    each side's share of vehicle-time near a change."""
+    def share(motion: Mapping[str, np.ndarray]) -> float | None:
+        frames = len(motion["away"]) + len(motion["near"])
+        return round(len(motion["near"]) / frames, 4) if frames else None
+
+    names = {"away": "abs_v_y_away_from_changes", "near": "abs_v_y_near_changes"}
+    return {
+        "near_change_s": NEAR_CHANGE_S,
+        "time_share_near_changes": {"simulated": share(simulated), "real": share(real)},
+        "measures": compare({names[k]: v for k, v in simulated.items()},
+                            {names[k]: v for k, v in real.items()}),
+    }
 
 
 def _quantiles(values: np.ndarray) -> dict[str, float | None]:
@@ -431,14 +529,23 @@ def fidelity_report(simulated: Mapping[str, np.ndarray], real: Mapping[str, np.n
                     lane_change_direction: Mapping[str, object] | None = None,
                     lane_change_profile: Mapping[str, object] | None = None,
                     lane_change_moves: Mapping[str, object] | None = None,
+                    neighbours: tuple[Mapping[str, np.ndarray], Mapping[str, np.ndarray]]
+                    | None = None,
+                    vehicle_lateral: Mapping[str, object] | None = None,
                     ) -> dict[str, object]:
     """``metrics/fidelity.json`` from both sides' :func:`window_measures`: every measure
     compared, plus lane changes per vehicle and (given) :func:`direction_balance`,
-    :func:`compare_profiles` and :func:`compare_moves` (where the changes happen)."""
+    :func:`compare_profiles`, :func:`compare_moves` (where the changes happen) and both
+    sides' :func:`neighbour_measures` (``neighbours``: simulated, real) compared, and
+    :func:`compare_lateral_motion` (``vehicle_lateral``)."""
     report: dict[str, object] = {
         "measures": compare(simulated, real),
         "lane_changes_per_vehicle": dict(lane_changes_per_vehicle),
     }
+    if neighbours is not None:
+        report["neighbour_lateral"] = compare(*neighbours)
+    if vehicle_lateral is not None:
+        report["vehicle_lateral"] = dict(vehicle_lateral)
     if lane_change_direction is not None:
         report["lane_change_direction"] = dict(lane_change_direction)
     if lane_change_profile is not None:

@@ -239,7 +239,10 @@ def _fidelity(fidelity: Mapping[str, Any]) -> list[str]:
     lines = [f"## {title}: what the classifier reads (metrics/fidelity.json)", "",
              "| measure | n sim | n real | sim p50 | real p50 | sim p90 | real p90 "
              "| Wasserstein-1 | KS |", "|---" * 9 + "|"]
-    for name, m in fidelity["measures"].items():
+    # Older fidelity files lack the neighbours' rows; the table then ends where it did.
+    compared = {**fidelity["measures"], **{f"neighbours: {name}": m for name, m in
+                                           fidelity.get("neighbour_lateral", {}).items()}}
+    for name, m in compared.items():
         lines.append(f"| {name} | {m['n_simulated']} | {m['n_real']} | "
                      f"{_f(m['simulated']['p50'])} | {_f(m['real']['p50'])} | "
                      f"{_f(m['simulated']['p90'])} | {_f(m['real']['p90'])} | "
@@ -247,6 +250,9 @@ def _fidelity(fidelity: Mapping[str, Any]) -> list[str]:
     per_vehicle = fidelity.get("lane_changes_per_vehicle", {})
     lines += ["", "Lane changes per vehicle: simulated "
               f"{_f(per_vehicle.get('simulated'))}, real {_f(per_vehicle.get('real'))}.", ""]
+    lateral = fidelity.get("vehicle_lateral")
+    if lateral:
+        lines += _vehicle_lateral(lateral)
     direction = fidelity.get("lane_change_direction")
     if direction:
         lines += ["Left/right lane-change events (left per right):", "",
@@ -273,6 +279,23 @@ def _fidelity(fidelity: Mapping[str, Any]) -> list[str]:
                   f"(KS {_f(noisy['real_noisy']['ks_to_simulated'])})"
                   + _smoothed_noise(noisy.get("real_noisy_smoothed")) + ".", ""]
     return lines
+
+
+def _vehicle_lateral(lateral: Mapping[str, Any]) -> list[str]:
+    """Every vehicle's |v_y| away from and near its changes: ``fidelity.vehicle_lateral``."""
+    parts = []
+    for name, label in (("abs_v_y_away_from_changes", "away from changes"),
+                        ("abs_v_y_near_changes", "near one")):
+        m = lateral["measures"].get(name)
+        if m:
+            parts.append(f"{label}: simulated {_f(m['simulated']['p50'])} / "
+                         f"{_f(m['simulated']['p90'])}, real {_f(m['real']['p50'])} / "
+                         f"{_f(m['real']['p90'])} (KS {_f(m['ks'])})")
+    share = lateral["time_share_near_changes"]
+    return [f"Every vehicle's |v_y| (m/s, median / 90th percentile) at every frame of the "
+            f"sample's stretch, {'; '.join(parts)}. Share of vehicle-time within "
+            f"{lateral['near_change_s']:g} s of a change: simulated {_f(share['simulated'])}, "
+            f"real {_f(share['real'])}.", ""]
 
 
 def _smoothed_noise(entry: Mapping[str, Any] | None) -> str:

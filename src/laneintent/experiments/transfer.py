@@ -34,6 +34,7 @@ from laneintent.evaluation.fidelity import (
     lane_change_moves,
     lane_change_profiles,
     observed_vehicle_hours,
+    vehicle_lateral_motion,
 )
 from laneintent.evaluation.metrics import LK, bootstrap_interval, lk_false_alarm_rate
 from laneintent.evaluation.summary import (
@@ -237,15 +238,37 @@ def _add_counts(total: dict[str, int], counts: dict[str, int]) -> None:
         total[move] = total.get(move, 0) + n
 
 
+@dataclasses.dataclass(frozen=True)
+class TrajectoryMeasures:
+    """The trajectory-level fidelity measures of several recordings (:func:`trajectory_measures`).
+
+    ``profiles``: the stacked :func:`lane_change_profiles` per side; ``moves`` and
+    ``vehicle_hours``: :func:`lane_change_moves` and :func:`observed_vehicle_hours` inside the
+    sample span (``sample_span``) and over the whole section (``whole_section``);
+    ``lateral``: :func:`vehicle_lateral_motion` inside the sample span.
+    """
+
+    profiles: dict[str, np.ndarray]
+    moves: dict[str, dict[str, int]]
+    vehicle_hours: dict[str, float]
+    lateral: dict[str, np.ndarray]
+
+
+def table_lateral_motion(table: pa.Table, interim_lanes: frozenset[int],
+                         events: LaneChangeEvents,
+                         local_y_span: tuple[float, float] | None = None
+                         ) -> dict[str, np.ndarray]:
+    """:func:`vehicle_lateral_motion` of one canonical trajectory table and its events."""
+    columns = (table.column(name).to_numpy() for name in ("vehicle_id", "frame", "local_x",
+                                                           "lane_id", "local_y"))
+    return vehicle_lateral_motion(*columns, interim_lanes, events, local_y_span)
+
+
 def trajectory_measures(files: list[Path], min_dwell_frames: int,
-                        local_y_span: tuple[float, float]
-                        ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, int]],
-                                   dict[str, float]]:
-    """Over several recordings (trajectory files, each read and searched for lane changes
-    once): the stacked :func:`lane_change_profiles`, and the :func:`lane_change_moves` and
-    :func:`observed_vehicle_hours` inside ``local_y_span`` (``sample_span``) and over the
-    whole section (``whole_section``)."""
-    parts = []
+                        local_y_span: tuple[float, float]) -> TrajectoryMeasures:
+    """The :class:`TrajectoryMeasures` of several recordings (trajectory files), each read and
+    searched for lane changes once."""
+    parts, lateral = [], []
     moves: dict[str, dict[str, int]] = {"sample_span": {}, "whole_section": {}}
     hours = {"sample_span": 0.0, "whole_section": 0.0}
     for path in files:
@@ -254,10 +277,15 @@ def trajectory_measures(files: list[Path], min_dwell_frames: int,
         lanes = geometry.interim_lanes
         events = table_events(table, lanes, min_dwell_frames)
         parts.append(table_profiles(table, lanes, min_dwell_frames, events))
+        lateral.append(table_lateral_motion(table, lanes, events, local_y_span))
         for name, span in (("sample_span", local_y_span), ("whole_section", None)):
             _add_counts(moves[name], table_moves(table, lanes, min_dwell_frames, span, events))
             hours[name] += table_vehicle_hours(table, lanes, span)
     profiles = {side: np.vstack([p[side] for p in parts]).reshape(-1, len(PROFILE_OFFSETS_S))
                 for side in ("left", "right")}
-    return (profiles, {name: dict(sorted(counts.items())) for name, counts in moves.items()},
-            hours)
+    return TrajectoryMeasures(
+        profiles=profiles,
+        moves={name: dict(sorted(counts.items())) for name, counts in moves.items()},
+        vehicle_hours=hours,
+        lateral={key: np.concatenate([part[key] for part in lateral]) if lateral
+                 else np.zeros(0) for key in ("away", "near")})
