@@ -134,13 +134,14 @@ def neighbour_measures(windows: WindowSet) -> dict[str, np.ndarray]:
     A slot is synthetic when its ``dvx`` and ``dvy`` are 0 at every step (a vehicle moving
     with the TV: :mod:`laneintent.data.windows.features`); a real one never is.
     """
-    lk = windows.sequences[windows.labels == LK]
+    # One feature's (N, T) strided view at a time, then the LK rows: never a copy of all 36.
+    lk = windows.labels == LK
     measures = {}
     for lane, slots in NEIGHBOUR_LANES.items():
         values = []
         for slot in slots:
-            dvx = lk[:, :, FEATURE_NAMES.index(f"{slot}_dvx")]
-            dvy = lk[:, :, FEATURE_NAMES.index(f"{slot}_dvy")]
+            dvx = windows.sequences[:, :, FEATURE_NAMES.index(f"{slot}_dvx")][lk]
+            dvy = windows.sequences[:, :, FEATURE_NAMES.index(f"{slot}_dvy")][lk]
             real = ~((dvx == 0).all(axis=1) & (dvy == 0).all(axis=1))
             values.append(np.abs(dvy[real, -1]))
         measures[f"{lane}_abs_dvy_lk"] = np.concatenate(values).astype(np.float64)
