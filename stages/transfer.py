@@ -185,10 +185,6 @@ def fidelity_of(windows: Path, raw: Path, totals: dict[str, dict[str, float]], s
     real_figures = trajectory_figures(sample.table, reference_geometry())
     ours = totals[site]
     changes = ours["lane_changes_left"] + ours["lane_changes_right"]
-    per_vehicle = {
-        "simulated": round(changes / ours["vehicles"], 4) if ours["vehicles"] else 0.0,
-        "real": real_figures["lane_changes_per_vehicle"],
-    }
     direction = direction_balance(
         {name: (int(t["lane_changes_left"]), int(t["lane_changes_right"]))
          for name, t in totals.items()},
@@ -202,6 +198,18 @@ def fidelity_of(windows: Path, raw: Path, totals: dict[str, dict[str, float]], s
     span = (float(local_y.min()), float(local_y.max()))
     simulated = trajectory_measures(site_recording_files(raw, site),
                                     preprocess.min_dwell_frames, span)
+    real_hours = table_vehicle_hours(sample.table, geometry.interim_lanes)
+    # How long each side watches a vehicle: the per-vehicle figures compare only as far as
+    # these agree (the real excerpts: seconds; the simulated section: its whole length).
+    per_vehicle = {
+        "simulated": round(changes / ours["vehicles"], 4) if ours["vehicles"] else 0.0,
+        "real": real_figures["lane_changes_per_vehicle"],
+        "simulated_observed_s_per_vehicle": round(
+            3600 * simulated.vehicle_hours["whole_section"] / ours["vehicles"], 1)
+        if ours["vehicles"] else None,
+        "real_observed_s_per_vehicle": round(3600 * real_hours
+                                             / real_figures["vehicles"], 1),
+    }
     real_events = table_events(sample.table, geometry.interim_lanes, preprocess.min_dwell_frames)
     profile = compare_profiles(
         simulated.profiles,
@@ -212,7 +220,6 @@ def fidelity_of(windows: Path, raw: Path, totals: dict[str, dict[str, float]], s
     if site == REFERENCE_SITE:  # lane ids of another road do not compare with US-101's
         real_moves = table_moves(sample.table, geometry.interim_lanes,
                                  preprocess.min_dwell_frames, events=real_events)
-        real_hours = table_vehicle_hours(sample.table, geometry.interim_lanes)
         moves = {"sample_span_m": [round(span[0], 1), round(span[1], 1)],
                  **{name: compare_moves(counts, real_moves, partial_lanes(geometry),
                                         settings.bootstrap_level,

@@ -112,6 +112,9 @@ def test_repro_produces_every_metric_and_says_the_data_is_simulated(repo: Path) 
     assert whole["simulated"]["events"] == profile["both"]["n_events_simulated"]
     # Every vehicle's frames of the sample with a v_y on a counted lane: its 16,443 rows less
     # each of the 288 tracks' first row and the ramp rows; 998 of them within 2 s of a change.
+    # The sample's 288 vehicles over those rows: 5.7 s each.
+    assert fidelity["lane_changes_per_vehicle"]["real_observed_s_per_vehicle"] == round(
+        (16443 - 45) * 0.1 / 288, 1)
     lateral = fidelity["vehicle_lateral"]["measures"]
     assert lateral["abs_v_y_near_changes"]["n_real"] == 998
     assert lateral["abs_v_y_away_from_changes"]["n_real"] + 998 == 16111

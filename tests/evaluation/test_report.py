@@ -136,6 +136,13 @@ def test_imbalance_transfer_and_fidelity_sections() -> None:
     assert ("Real lane-change events: 9 with windows (8 observed at TTLC ≥ 1s, 7 observed at "
             "TTLC ≥ 2s); the median lead among events observed at TTLC ≥ 1s: 2.400 s, 2s: – s."
             in without)
+    assert "Lane changes per vehicle: simulated 0.200, real 0.150." in lines
+    fidelity["lane_changes_per_vehicle"].update(simulated_observed_s_per_vehicle=44.1,
+                                                real_observed_s_per_vehicle=5.7)
+    assert ("Lane changes per vehicle: simulated 0.200, real 0.150 (each vehicle observed on "
+            "the counted lanes for 44.1 s simulated, 5.7 s real on average: per vehicle "
+            "the two compare only as far as these agree; the rates per vehicle-hour do not "
+            "depend on it).") in lines_of(fidelity=fidelity)
     assert not any(line.startswith("| neighbours:") for line in lines)
     fidelity["neighbour_lateral"] = {"own_lane_abs_dvy_lk": {
         "n_simulated": 30, "n_real": 4, "simulated": {"p50": 0.15, "p90": 0.46},

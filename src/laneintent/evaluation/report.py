@@ -248,8 +248,17 @@ def _fidelity(fidelity: Mapping[str, Any]) -> list[str]:
                      f"{_f(m['simulated']['p90'])} | {_f(m['real']['p90'])} | "
                      f"{_f(m['wasserstein'])} | {_f(m['ks'])} |")
     per_vehicle = fidelity.get("lane_changes_per_vehicle", {})
+    watched = ""
+    if per_vehicle.get("real_observed_s_per_vehicle") is not None:
+        simulated_s = per_vehicle.get("simulated_observed_s_per_vehicle")
+        watched = (" (each vehicle observed on the counted lanes for "
+                   f"{'–' if simulated_s is None else f'{simulated_s:.1f}'} s simulated, "
+                   f"{per_vehicle['real_observed_s_per_vehicle']:.1f} s real on average: per "
+                   "vehicle the two compare only as far as these agree; the rates per "
+                   "vehicle-hour do not depend on it)")
     lines += ["", "Lane changes per vehicle: simulated "
-              f"{_f(per_vehicle.get('simulated'))}, real {_f(per_vehicle.get('real'))}.", ""]
+              f"{_f(per_vehicle.get('simulated'))}, real {_f(per_vehicle.get('real'))}"
+              f"{watched}.", ""]
     lateral = fidelity.get("vehicle_lateral")
     if lateral:
         lines += _vehicle_lateral(lateral)
