@@ -117,10 +117,12 @@ def main(
                 interim = reference_geometry().interim_lanes
                 simulated = trajectory_measures(
                     sorted((data / "raw" / site).glob("*.parquet")), min_dwell, span)
+                real_events = table_events(sample.table, interim, min_dwell)
                 lateral = compare_lateral_motion(simulated.lateral, table_lateral_motion(
-                    sample.table, interim, table_events(sample.table, interim, min_dwell)))
+                    sample.table, interim, real_events))
                 moves = compare_moves(
-                    simulated.moves["sample_span"], table_moves(sample.table, interim, min_dwell),
+                    simulated.moves["sample_span"],
+                    table_moves(sample.table, interim, min_dwell, events=real_events),
                     partial_lanes(reference_geometry()), 0.95,
                     (simulated.vehicle_hours["sample_span"],
                      table_vehicle_hours(sample.table, interim)))

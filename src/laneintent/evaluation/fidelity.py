@@ -170,7 +170,7 @@ def vehicle_lateral_motion(vehicle: np.ndarray, frame: np.ndarray, local_x: np.n
     v_y[1:] = np.where(same_track[1:], np.diff(local_x) / step, np.nan)
     # Near: the vehicle's closest event frame at most NEAR_CHANGE_S away. One key per (vehicle,
     # frame) on a line where different vehicles lie further apart than any window.
-    _, vehicle_index = np.unique(vehicle, return_inverse=True)
+    vehicle_index = np.cumsum(~same_track)  # rows come sorted by vehicle
     reach = round(NEAR_CHANGE_S / FRAME_PERIOD_S)
     spacing = int(frame.max() - frame.min()) + 2 * reach + 1 if n else 1
     key = vehicle_index.astype(np.int64) * spacing + (frame - (frame.min() if n else 0))
@@ -180,11 +180,7 @@ def vehicle_lateral_motion(vehicle: np.ndarray, frame: np.ndarray, local_x: np.n
         at = np.searchsorted(event_key, key)
         for neighbour in (np.clip(at - 1, 0, None), np.clip(at, None, len(event_key) - 1)):
             near |= np.abs(event_key[neighbour] - key) <= reach
-    keep = ~np.isnan(v_y) & ~np.isin(np.asarray(lane_id),
-                                     np.fromiter(interim_lanes, dtype=np.int64))
-    if local_y_span is not None:
-        at_y = np.asarray(local_y, dtype=np.float64)
-        keep &= (at_y >= local_y_span[0]) & (at_y <= local_y_span[1])
+    keep = ~np.isnan(v_y) & _counted_rows(lane_id, local_y, interim_lanes, local_y_span)
     return {"away": np.abs(v_y[keep & ~near]), "near": np.abs(v_y[keep & near])}
 
 
@@ -442,11 +438,19 @@ def observed_vehicle_hours(lane_id: np.ndarray, local_y: np.ndarray,
     """Vehicle-hours of rows ``(N,)`` (one per vehicle and frame) on lanes whose changes count
     (not ``interim_lanes``), inside ``local_y_span`` (m along the road) when given: the
     exposure of a lane-change rate."""
+    return (float(np.count_nonzero(_counted_rows(lane_id, local_y, interim_lanes, local_y_span)))
+            * FRAME_PERIOD_S / 3600.0)
+
+
+def _counted_rows(lane_id: np.ndarray, local_y: np.ndarray,
+                  interim_lanes: frozenset[int] | set[int],
+                  local_y_span: tuple[float, float] | None) -> np.ndarray:
+    """``(N,)`` mask of the rows on a lane whose changes count, inside ``local_y_span``."""
     keep = ~np.isin(np.asarray(lane_id), np.fromiter(interim_lanes, dtype=np.int64))
     if local_y_span is not None:
         at = np.asarray(local_y, dtype=np.float64)
         keep &= (at >= local_y_span[0]) & (at <= local_y_span[1])
-    return float(np.count_nonzero(keep)) * FRAME_PERIOD_S / 3600.0
+    return keep
 
 
 def poisson_rate_interval(events: int, exposure: float, level: float = 0.95
