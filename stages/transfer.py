@@ -231,7 +231,9 @@ def fidelity_of(windows: Path, raw: Path, totals: dict[str, dict[str, float]], s
                              compare_lateral_motion(
                                  simulated.lateral,
                                  table_lateral_motion(sample.table, geometry.interim_lanes,
-                                                      real_events)))
+                                                      real_events),
+                                 resamples=settings.bootstrap_resamples,
+                                 level=settings.bootstrap_level, seed=seed))
     # Why the added noise raises LK false alarms, and what smoothing the input leaves of it:
     # the |v_y| lane keepers show the classifier.
     variants = {"real": real_measures["lk_abs_v_y"]}

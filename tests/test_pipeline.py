@@ -119,6 +119,13 @@ def test_repro_produces_every_metric_and_says_the_data_is_simulated(repo: Path) 
     assert lateral["abs_v_y_near_changes"]["n_real"] == 998
     assert lateral["abs_v_y_away_from_changes"]["n_real"] + 998 == 16111
     assert fidelity["vehicle_lateral"]["time_share_near_changes"]["real"] == round(998 / 16111, 4)
+    # The sample's lateral velocity forgets itself within ~0.3 s (281 vehicles with pairs).
+    correlation = fidelity["vehicle_lateral"]["v_y_autocorrelation_away"]
+    assert correlation["real"] == [0.6392, 0.4308, 0.2205, 0.1707, -0.02]
+    assert correlation["n_vehicles"]["real"] == 281
+    assert all(low <= r <= high for low, r, high in zip(
+        correlation["real_ci_low"], correlation["real"], correlation["real_ci_high"],
+        strict=True))
     # The neighbours of the sample's 242 LK windows, by lane.
     assert {name: m["n_real"] for name, m in fidelity["neighbour_lateral"].items()} == {
         "own_lane_abs_dvy_lk": 382, "left_lane_abs_dvy_lk": 485, "right_lane_abs_dvy_lk": 487}

@@ -302,3 +302,50 @@ def test_vehicle_lateral_motion_splits_every_frame_by_its_distance_to_a_change()
                                                    "real": round(10 / 23, 4)}
     assert set(compared["measures"]) == {"abs_v_y_away_from_changes", "abs_v_y_near_changes"}
     assert compared["measures"]["abs_v_y_near_changes"]["real"]["p50"] == 0.5
+
+
+def test_lateral_velocity_autocorrelation_pairs_frames_of_one_vehicle_by_lag() -> None:
+    from laneintent.data.lanechanges import find_lane_changes
+    from laneintent.evaluation.fidelity import (
+        AUTOCORRELATION_LAGS_S,
+        compare_lateral_motion,
+        pooled_autocorrelation,
+        vehicle_lateral_motion,
+    )
+
+    assert AUTOCORRELATION_LAGS_S == (0.1, 0.2, 0.3, 0.5, 1.0)
+    # Vehicle 1: v_y = +1, -1, +1, ... m/s over rows 1-10 (a zigzag of 0.1 m per frame).
+    # Vehicle 2: frames 0, 1, 2, 4, 5; v_y 1, 2, 0.5 (over the 0.2 s gap), 3.
+    vehicle = np.r_[np.full(11, 1), np.full(5, 2)]
+    frame = np.r_[np.arange(11), [0, 1, 2, 4, 5]]
+    local_x = np.r_[np.r_[0.0, np.cumsum(np.tile([0.1, -0.1], 5))], [0.0, 0.1, 0.3, 0.4, 0.7]]
+    lane = np.ones(16, dtype=int)
+    events = find_lane_changes(vehicle, frame, lane, set(), 5)
+    sums = vehicle_lateral_motion(vehicle, frame, local_x, lane, np.zeros(16), set(),
+                                  events)["lag_sums"]
+    assert sums.shape == (2, 5, 6)
+    # Vehicle 1, lag 0.1 s: 9 pairs (+1, -1) or (-1, +1): sum a = 1, sum b = -1, sum ab = -9.
+    np.testing.assert_allclose(sums[0, 0], [9, 1, -1, 9, 9, -9], atol=1e-9)
+    np.testing.assert_allclose(sums[0, :4, 0], [9, 8, 7, 5])
+    assert sums[0, 4, 0] == 0  # lag 1 s: row 0 has no v_y, so no pair
+    # Vehicle 2, lag 0.1 s: (1, 2) and (0.5, 3); rows 2 -> 3 are two frames apart, left out.
+    np.testing.assert_allclose(sums[1, 0], [2, 1.5, 5, 1.25, 13, 3.5], atol=1e-9)
+    assert not sums[1, 1:, 0].any()  # lag 0.2 s: rows 2 apart are 3 frames apart here
+    # Vehicle 1 alone: -1, +1, -1, -1 (odd lags of a zigzag anti-correlate), no pair at 1 s.
+    np.testing.assert_allclose(pooled_autocorrelation(sums[:1])[:4], [-1, 1, -1, -1],
+                               atol=1e-9)
+    assert np.isnan(pooled_autocorrelation(sums[:1])[4])
+    assert pooled_autocorrelation(sums[1:])[0] == pytest.approx(-1.0)  # two points, opposed
+    # Both pooled at lag 0.1 s: n 11, sums a 2.5, b 4, aa 10.25, bb 22, ab -5.5.
+    expected = (11 * -5.5 - 2.5 * 4) / np.sqrt((11 * 10.25 - 2.5**2) * (11 * 22 - 4**2))
+    constant = sums.copy()
+    constant[1, 0] = [2, 1.5, 4, 1.25, 8, 3]  # b = (2, 2): no correlation defined
+    assert np.isnan(pooled_autocorrelation(constant[1:])[0])
+    assert pooled_autocorrelation(sums)[0] == pytest.approx(expected)
+    motion = {"away": np.ones(3), "near": np.ones(1), "lag_sums": sums}
+    compared = compare_lateral_motion(motion, motion, resamples=200)["v_y_autocorrelation_away"]
+    assert compared["simulated"][0] == compared["real"][0] == round(expected, 4)
+    assert compared["n_vehicles"] == {"simulated": 2, "real": 2}
+    # Resampling the two real vehicles: either alone (-1) or both; the interval spans them.
+    assert compared["real_ci_low"][0] == -1.0
+    assert compared["real_ci_high"][0] == pytest.approx(round(expected, 4), abs=1e-4)

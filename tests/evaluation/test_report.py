@@ -164,6 +164,18 @@ def test_imbalance_transfer_and_fidelity_sections() -> None:
                        "the sample's stretch, away from changes: simulated 0.120 / 0.360, real "
                        "0.140 / 0.540 (KS 0.110). Share of vehicle-time within 2 s of a change: "
                        "simulated 0.012, real 0.062.")
+    assert not any(line.startswith("Autocorrelation of v_y") for line in lines_of(
+        fidelity=fidelity))
+    fidelity["vehicle_lateral"]["v_y_autocorrelation_away"] = {
+        "lag_s": [0.1, 0.3], "simulated": [0.93, 0.84], "real": [0.64, 0.21],
+        "real_ci_low": [0.55, 0.1], "real_ci_high": [0.7, None], "bootstrap_level": 0.95}
+    correlated = lines_of(fidelity=fidelity)
+    after = correlated.index(lateral)
+    assert correlated[after + 2] == (
+        "Autocorrelation of v_y away from changes, simulated against real (95 % bootstrap "
+        "over the real vehicles) at a lag of 0.1 s: 0.930 against 0.640 [0.550, 0.700]; "
+        "0.3 s: 0.840 against 0.210 [0.100, –]: how soon the lateral velocity forgets "
+        "itself.")
     transfer["clean"]["events"]["median_observed_s"] = 2.9
     spanned = lines_of(imbalance=imbalance, transfer=transfer, fidelity=fidelity)
     assert ("Real lane-change events: 9 with windows (8 observed at TTLC ≥ 1s, 7 observed at "

@@ -27,7 +27,11 @@ here is a gap in what the model learns from:
 ``vehicle_lateral`` (:func:`vehicle_lateral_motion`)
     Every vehicle's |v_y| at every frame of the real sample's stretch (not only the windows'
     TVs), away from and within :data:`NEAR_CHANGE_S` of one of its lane changes, and the share
-    of vehicle-time near a change: what the neighbour measures mix, taken apart.
+    of vehicle-time near a change: what the neighbour measures mix, taken apart. Also the
+    autocorrelation of v_y away from changes at :data:`AUTOCORRELATION_LAGS_S`, pooled over
+    frame pairs of one vehicle, with a bootstrap interval over the real vehicles: how fast the
+    lateral velocity the classifier reads forgets itself (a smooth tracking error keeps it
+    correlated for a second, the real track's glitches do not).
 ``lane_change_direction``
     Per site, left and right lane-change events and left changes per right change: simulated,
     the real sample (US-101 only) and the paper-derived target
@@ -98,6 +102,8 @@ NEIGHBOUR_LANES = {
 
 NEAR_CHANGE_S = 2.0
 """A frame this close (s) to one of its vehicle's lane changes is *near* it."""
+AUTOCORRELATION_LAGS_S = (0.1, 0.2, 0.3, 0.5, 1.0)
+"""Lags (s) of the v_y autocorrelation in :func:`vehicle_lateral_motion`."""
 
 
 def bin_name(low: float, high: float) -> str:
@@ -155,10 +161,14 @@ def vehicle_lateral_motion(vehicle: np.ndarray, frame: np.ndarray, local_x: np.n
                            ) -> dict[str, np.ndarray]:
     """|v_y| (m/s) of every frame ``(N,)`` on a counted lane (not ``interim_lanes``; inside
     ``local_y_span`` when given), split into ``"away"`` and ``"near"`` (within
-    :data:`NEAR_CHANGE_S` of one of the vehicle's ``events``).
+    :data:`NEAR_CHANGE_S` of one of the vehicle's ``events``), and ``"lag_sums"``, shape
+    ``(V, L, 6)``: per vehicle with away frames and lag of :data:`AUTOCORRELATION_LAGS_S`, the
+    sums ``(n, Σa, Σb, Σa², Σb², Σab)`` over its pairs of away frames ``a = v_y(f)``,
+    ``b = v_y(f + lag)`` (:func:`pooled_autocorrelation`; vehicles are the bootstrap's unit).
 
     Rows sorted by (vehicle, frame); ``v_y`` is the backward difference of ``local_x`` over the
-    frame step, as ``preprocess`` computes it; a track's first row has none and is left out.
+    frame step, as ``preprocess`` computes it; a track's first row has none and is left out
+    (``preprocess`` repeats the second row's value there).
     """
     vehicle, frame = np.asarray(vehicle), np.asarray(frame, dtype=np.int64)
     local_x = np.asarray(local_x, dtype=np.float64)
@@ -181,23 +191,81 @@ def vehicle_lateral_motion(vehicle: np.ndarray, frame: np.ndarray, local_x: np.n
         for neighbour in (np.clip(at - 1, 0, None), np.clip(at, None, len(event_key) - 1)):
             near |= np.abs(event_key[neighbour] - key) <= reach
     keep = ~np.isnan(v_y) & _counted_rows(lane_id, local_y, interim_lanes, local_y_span)
-    return {"away": np.abs(v_y[keep & ~near]), "near": np.abs(v_y[keep & near])}
+    away = keep & ~near
+    return {"away": np.abs(v_y[away]), "near": np.abs(v_y[keep & near]),
+            "lag_sums": _lag_sums(v_y, frame, vehicle_index, away)}
 
 
-def compare_lateral_motion(simulated: Mapping[str, np.ndarray], real: Mapping[str, np.ndarray]
+def _lag_sums(v_y: np.ndarray, frame: np.ndarray, vehicle_index: np.ndarray,
+              away: np.ndarray) -> np.ndarray:
+    """The ``"lag_sums"`` of :func:`vehicle_lateral_motion`, ``(V, L, 6)``."""
+    n = len(v_y)
+    n_vehicles = int(vehicle_index[-1]) if n else 0
+    sums = np.zeros((n_vehicles, len(AUTOCORRELATION_LAGS_S), 6))
+    for column, lag_s in enumerate(AUTOCORRELATION_LAGS_S):
+        lag = round(lag_s / FRAME_PERIOD_S)
+        if n <= lag:
+            continue
+        # Row i and row i + lag: the same vehicle exactly lag frames later, both away.
+        pair = (away[:-lag] & away[lag:] & (vehicle_index[:-lag] == vehicle_index[lag:])
+                & (frame[lag:] - frame[:-lag] == lag))
+        a, b = v_y[:-lag][pair], v_y[lag:][pair]
+        owner = vehicle_index[:-lag][pair] - 1
+        for moment, values in enumerate((np.ones_like(a), a, b, a * a, b * b, a * b)):
+            sums[:, column, moment] = np.bincount(owner, weights=values, minlength=n_vehicles)
+    return sums[sums[:, :, 0].sum(axis=1) > 0]
+
+
+def pooled_autocorrelation(lag_sums: np.ndarray) -> np.ndarray:
+    """Pearson correlation per lag, shape ``(L,)``, of the pairs behind ``lag_sums``
+    ``(V, L, 6)`` (:func:`vehicle_lateral_motion`) pooled over vehicles (or ``(..., V, L, 6)``
+    summed over the vehicle axis); NaN where a lag has fewer than two pairs or one side of
+    its pairs is constant."""
+    n, sa, sb, saa, sbb, sab = np.moveaxis(np.asarray(lag_sums).sum(axis=-3), -1, 0)
+    spread_a, spread_b = n * saa - sa**2, n * sbb - sb**2
+    # A constant side (spread zero up to rounding) has no correlation.
+    defined = (n >= 2) & (spread_a > 1e-9 * n * saa) & (spread_b > 1e-9 * n * sbb)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = (n * sab - sa * sb) / np.sqrt(spread_a * spread_b)
+    return np.where(defined, r, np.nan)
+
+
+def compare_lateral_motion(simulated: Mapping[str, np.ndarray], real: Mapping[str, np.ndarray],
+                           *, resamples: int = 1000, level: float = 0.95, seed: int = 0
                            ) -> dict[str, object]:
-    """Simulated against real :func:`vehicle_lateral_motion`: both |v_y| splits compared and
-    each side's share of vehicle-time near a change."""
+    """Simulated against real :func:`vehicle_lateral_motion`: both |v_y| splits compared, each
+    side's share of vehicle-time near a change, and the v_y autocorrelation away from changes
+    per lag with the real one's percentile bootstrap interval (``resamples`` resamples of the
+    real vehicles at ``level``)."""
     def share(motion: Mapping[str, np.ndarray]) -> float | None:
         frames = len(motion["away"]) + len(motion["near"])
         return round(len(motion["near"]) / frames, 4) if frames else None
 
     names = {"away": "abs_v_y_away_from_changes", "near": "abs_v_y_near_changes"}
+    real_sums = np.asarray(real["lag_sums"])
+    low = high = np.full(len(AUTOCORRELATION_LAGS_S), np.nan)
+    if len(real_sums):
+        draws = np.random.default_rng(seed).integers(0, len(real_sums),
+                                                     size=(resamples, len(real_sums)))
+        tail = (1.0 - level) / 2.0
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            low, high = np.nanquantile(pooled_autocorrelation(real_sums[draws]),
+                                       [tail, 1.0 - tail], axis=0)
     return {
         "near_change_s": NEAR_CHANGE_S,
         "time_share_near_changes": {"simulated": share(simulated), "real": share(real)},
-        "measures": compare({names[k]: v for k, v in simulated.items()},
-                            {names[k]: v for k, v in real.items()}),
+        "measures": compare({names[k]: simulated[k] for k in names},
+                            {names[k]: real[k] for k in names}),
+        "v_y_autocorrelation_away": {
+            "lag_s": list(AUTOCORRELATION_LAGS_S),
+            "simulated": _rounded(pooled_autocorrelation(simulated["lag_sums"])),
+            "real": _rounded(pooled_autocorrelation(real_sums)),
+            "real_ci_low": _rounded(low), "real_ci_high": _rounded(high),
+            "bootstrap_level": level,
+            "n_vehicles": {"simulated": int(len(simulated["lag_sums"])),
+                           "real": int(len(real_sums))},
+        },
     }
 
 

@@ -304,7 +304,22 @@ def _vehicle_lateral(lateral: Mapping[str, Any]) -> list[str]:
     return [f"Every vehicle's |v_y| (m/s, median / 90th percentile) at every frame of the "
             f"sample's stretch, {'; '.join(parts)}. Share of vehicle-time within "
             f"{lateral['near_change_s']:g} s of a change: simulated {_f(share['simulated'])}, "
-            f"real {_f(share['real'])}.", ""]
+            f"real {_f(share['real'])}.", "",
+            *_autocorrelation(lateral.get("v_y_autocorrelation_away"))]
+
+
+def _autocorrelation(entry: Mapping[str, Any] | None) -> list[str]:
+    """The v_y autocorrelation away from changes per lag, simulated against real."""
+    if not entry:
+        return []
+    level = round(100 * entry["bootstrap_level"])
+    cells = [f"{lag:g} s: {_f(sim)} against {_f(real)} [{_f(low)}, {_f(high)}]"
+             for lag, sim, real, low, high in zip(
+                 entry["lag_s"], entry["simulated"], entry["real"], entry["real_ci_low"],
+                 entry["real_ci_high"], strict=True)]
+    return [f"Autocorrelation of v_y away from changes, simulated against real ({level} % "
+            f"bootstrap over the real vehicles) at a lag of {'; '.join(cells)}: how soon the "
+            "lateral velocity forgets itself.", ""]
 
 
 def _smoothed_noise(entry: Mapping[str, Any] | None) -> str:

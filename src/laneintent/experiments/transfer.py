@@ -30,6 +30,7 @@ from laneintent.data.windows.extract import extract_windows
 from laneintent.data.windows.io import WindowSet, read_trajectories, window_set_from_tables
 from laneintent.evaluation.events import event_outcomes
 from laneintent.evaluation.fidelity import (
+    AUTOCORRELATION_LAGS_S,
     PROFILE_OFFSETS_S,
     lane_change_moves,
     lane_change_profiles,
@@ -287,5 +288,9 @@ def trajectory_measures(files: list[Path], min_dwell_frames: int,
         profiles=profiles,
         moves={name: dict(sorted(counts.items())) for name, counts in moves.items()},
         vehicle_hours=hours,
-        lateral={key: np.concatenate([part[key] for part in lateral]) if lateral
-                 else np.zeros(0) for key in ("away", "near")})
+        lateral={key: np.concatenate([part[key] for part in lateral]) if lateral else empty
+                 for key, empty in _EMPTY_LATERAL.items()})
+
+
+_EMPTY_LATERAL = {"away": np.zeros(0), "near": np.zeros(0),
+                  "lag_sums": np.zeros((0, len(AUTOCORRELATION_LAGS_S), 6))}
