@@ -56,6 +56,9 @@ stages:
       - download.sim.noise_jitter_m
       - download.sim.noise_amplitude_spread
       - download.sim.noise_amplitude_max
+      - download.sim.noise_glitch_m
+      - download.sim.noise_glitch_correlation_s
+      - download.sim.noise_glitch_rate_hz
       - download.sim.noise_moves_lanes
       - download.portal.base_url
       - download.portal.dataset
@@ -538,6 +541,9 @@ stages:
       - download.sim.noise_jitter_m
       - download.sim.noise_amplitude_spread
       - download.sim.noise_amplitude_max
+      - download.sim.noise_glitch_m
+      - download.sim.noise_glitch_correlation_s
+      - download.sim.noise_glitch_rate_hz
       - download.sim.noise_moves_lanes
       - download.portal.base_url
       - download.portal.dataset

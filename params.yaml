@@ -87,6 +87,16 @@ download:
     # (laneintent.data.noise.amplitude_power) and leaves the fidelity measures as they were
     # (summed KS 7.206 against 7.208: metrics/fidelity_probe_amplitude_max.json).
     noise_amplitude_max: 4.0
+    # Tracking glitches (sparse lateral bumps of the tracker's box, laneintent.data.noise): off.
+    # The real sample's v_y decorrelates within 0.3 s (autocorrelation 0.64 / 0.43 / 0.22 at
+    # 0.1 / 0.2 / 0.3 s; metrics/fidelity.json vehicle_lateral) where this smooth noise keeps
+    # 0.93 / 0.90 / 0.85. 0.05 m at 0.4 per second fits that (0.80 / 0.43 / 0.19), the neighbours'
+    # |dvy| p90 (0.46 -> 0.73, real 0.73-0.85) and |v_y| away from changes (KS 0.12 -> 0.04), but
+    # over seeds 0-9 lowers real balanced accuracy by 0.024 [0.010, 0.037] (9 of 10 seeds) and
+    # LCR recall 0.748 -> 0.683 (metrics/seed_spread_glitch.json; README "Tracking glitches").
+    noise_glitch_m: 0.0
+    noise_glitch_correlation_s: 0.2  # a glitch's duration (Gaussian bump, as noise_correlation_s)
+    noise_glitch_rate_hz: 0.4       # glitches per second per track, on average
     noise_moves_lanes: false  # lane ids from the true position (true: off the noisy one, +~17 % fake changes)
   portal:
     base_url: https://data.transportation.gov

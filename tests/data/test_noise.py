@@ -9,6 +9,8 @@ from scipy.stats import kurtosis, norm
 from laneintent.data.noise import (
     amplitude_factor,
     amplitude_power,
+    glitch_impulses,
+    noise_kernel,
     track_starts,
     tracking_noise,
 )
@@ -91,6 +93,47 @@ def test_tracks_are_independent_and_zero_noise_is_zero() -> None:
     lengths = np.array([3, 7, 1])
     starts = np.r_[0, np.cumsum(lengths)[:-1]]
     assert tracking_noise(starts, int(lengths.sum()), 0.1, rng).shape == (11,)
+
+
+def test_glitch_impulses_are_sparse_with_unit_variance() -> None:
+    impulses = glitch_impulses((2000, 500), 0.4, np.random.default_rng(3))
+    # 0.4 glitches per second at 10 Hz: 4 % of the frames carry one, each N(0, 1) / sqrt(0.04).
+    assert np.mean(impulses != 0) == pytest.approx(0.04, rel=0.02)
+    assert impulses.var() == pytest.approx(1.0, rel=0.03)
+    assert np.abs(impulses[impulses != 0]).mean() == pytest.approx(np.sqrt(2 / np.pi) / 0.2,
+                                                                   rel=0.02)
+    for rate in (0.0, 10.5):
+        with pytest.raises(ValueError, match="glitch_rate_hz"):
+            glitch_impulses((3,), rate, np.random.default_rng(0))
+
+
+@pytest.mark.parametrize("rate_hz", [0.4, 2.0])
+def test_glitches_have_the_std_autocorrelation_and_tails_they_claim(rate_hz: float) -> None:
+    glitches = _tracks(0.0, glitch_std=0.05, glitch_correlation_s=0.2, glitch_rate_hz=rate_hz)
+    assert glitches.std() == pytest.approx(0.05, rel=0.05)
+    for lag_s in (0.1, 0.2, 0.4):
+        lag = round(lag_s / 0.1)
+        expected = np.exp(-lag_s**2 / (2 * 0.2**2))
+        assert _autocorrelation(glitches, lag) == pytest.approx(expected, abs=0.03), lag_s
+    # Sparse impulses of kurtosis 3 / p through a unit-energy kernel k: excess kurtosis
+    # (3 / p - 3) * sum(k**4); 4 % of frames: ~7.7, 20 %: ~1.3 (a Gaussian process: 0).
+    share = rate_hz * 0.1
+    expected_excess = (3 / share - 3) * np.sum(noise_kernel(0.2) ** 4)
+    assert kurtosis(glitches.ravel()) == pytest.approx(expected_excess, rel=0.15)
+
+
+def test_glitches_add_to_the_smooth_noise_without_changing_its_draws() -> None:
+    smooth = _tracks(0.2, correlation_s=1.5)
+    both = _tracks(0.2, correlation_s=1.5, glitch_std=0.05)
+    # Glitches are drawn after the smooth part: the difference is the glitches alone.
+    added = both - smooth
+    assert added.std() == pytest.approx(0.05, rel=0.05)
+    assert abs(np.corrcoef(added.ravel(), smooth.ravel())[0, 1]) < 0.01
+    v_added = np.diff(added, axis=1) / 0.1
+    v_smooth = np.diff(smooth, axis=1) / 0.1
+    # The glitches' velocity is of a 0.2 s process: ~0.05 / 0.2 m/s, twice the smooth part's.
+    assert v_added.std() > 1.5 * v_smooth.std()
+    assert kurtosis(v_added.ravel()) > 5
 
 
 def test_track_starts_marks_the_first_row_of_each_run() -> None:

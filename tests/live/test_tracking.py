@@ -8,12 +8,13 @@ import numpy as np
 import pandas as pd
 import pytest
 from scipy.signal import fftconvolve
+from scipy.stats import kurtosis
 
 from laneintent.config import DownloadConfig, PreprocessConfig
 from laneintent.data.noise import noise_kernel, track_starts, tracking_noise
 from laneintent.data.schema import FEET
 from laneintent.data.sites import sim_geometry
-from laneintent.data.sources.sim_fcd import fcd_to_ngsim, noise_shape
+from laneintent.data.sources.sim_fcd import axis_stds, fcd_to_ngsim, noise_shape
 from laneintent.data.sources.sumo_network import vtype_id
 from laneintent.data.windows.features import build_windows
 from laneintent.data.windows.index import TrajectoryIndex
@@ -65,8 +66,9 @@ def _offline_noise(config, n_tracks: int, rows: int, seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     starts = track_starts(np.repeat(np.arange(n_tracks), rows))
     shape = noise_shape(config)
-    x = tracking_noise(starts, n_tracks * rows, config.noise_lateral_m, rng, **shape)
-    y = tracking_noise(starts, n_tracks * rows, config.noise_longitudinal_m, rng, **shape)
+    lateral, longitudinal = axis_stds(config)
+    x = tracking_noise(starts, n_tracks * rows, rng=rng, **lateral, **shape)
+    y = tracking_noise(starts, n_tracks * rows, rng=rng, **longitudinal, **shape)
     return np.stack([x, y], axis=-1).reshape(n_tracks, rows, 2)
 
 
@@ -88,6 +90,24 @@ def test_causal_noise_has_the_statistics_of_the_offline_noise() -> None:
     np.testing.assert_allclose(live[2], offline[2], atol=0.02)
     np.testing.assert_allclose(live[0], np.hypot([0.22, 0.3], 0.02), rtol=0.02)
     np.testing.assert_allclose(live[2], np.exp(-0.5), atol=0.03)
+
+
+def test_causal_glitches_have_the_statistics_of_the_offline_glitches() -> None:
+    config = dataclasses.replace(SIM, noise_lateral_m=0.0, noise_longitudinal_m=0.0,
+                                 noise_glitch_m=0.05)
+    live = _live_noise(config, 3000, 120, seed=5)
+    offline = _offline_noise(config, 3000, 120, seed=6)
+    assert not live[..., 1].any() and not offline[..., 1].any()  # lateral only
+    for noise in (live, offline):
+        lateral = noise[..., 0]
+        assert lateral.std() == pytest.approx(0.05, rel=0.05)
+        # The offline figures, not just "heavy": the excess kurtosis of sparse bumps is the
+        # impulses' 3 / p - 3 times sum(kernel**4) (p = 0.04 of the frames).
+        expected = (3 / 0.04 - 3) * np.sum(noise_kernel(0.2) ** 4)
+        assert kurtosis(lateral.ravel()) == pytest.approx(expected, rel=0.2)
+    v_live = np.diff(live[..., 0], axis=1).std()
+    v_offline = np.diff(offline[..., 0], axis=1).std()
+    assert v_live == pytest.approx(v_offline, rel=0.03)
 
 
 def test_causal_noise_spreads_the_amplitude_per_vehicle_as_offline() -> None:

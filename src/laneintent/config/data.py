@@ -57,7 +57,10 @@ class SimConfig:
     time ``noise_correlation_s``; ``noise_jitter_m`` = standard deviation of white frame-to-frame
     jitter on top (both axes); ``noise_amplitude_spread`` = log-normal spread of each track's
     noise amplitude (some vehicles are tracked worse than others), bounded by
-    ``noise_amplitude_max`` (times ``noise_lateral_m`` at most); ``noise_moves_lanes``: read
+    ``noise_amplitude_max`` (times ``noise_lateral_m`` at most); ``noise_glitch_m`` = standard
+    deviation of sparse lateral tracking glitches (``noise_glitch_rate_hz`` per second on
+    average, each a Gaussian bump of correlation time ``noise_glitch_correlation_s``);
+    ``noise_moves_lanes``: read
     lane ids off the noisy position (tracker drift near a border becomes a lane change) instead
     of the true one.
     """
@@ -104,6 +107,9 @@ class SimConfig:
     noise_jitter_m: float = field(default=0.0, metadata=limits(min=0, max=2))
     noise_amplitude_spread: float = field(default=0.8, metadata=limits(min=0, max=2))
     noise_amplitude_max: float = field(default=4.0, metadata=limits(min=1, max=100))
+    noise_glitch_m: float = field(default=0.0, metadata=limits(min=0, max=1))
+    noise_glitch_correlation_s: float = field(default=0.2, metadata=limits(gt=0, max=5))
+    noise_glitch_rate_hz: float = field(default=0.4, metadata=limits(gt=0, max=10))
     noise_moves_lanes: bool = False
 
     def __post_init__(self) -> None:

@@ -3,7 +3,11 @@
 NGSIM positions come from tracking vehicles in video. Their error is mostly *slow*: a box that
 drifts over a vehicle's outline for a second or two. Such an error barely moves a lateral
 velocity differentiated from the track; frame-to-frame jitter does (0.1 m of white jitter alone
-gives ~1.4 m/s at 10 Hz). :func:`tracking_noise` draws both, per track.
+gives ~1.4 m/s at 10 Hz). Real NGSIM tracks also *glitch*: now and then the box jumps by a
+decimetre or two for a fraction of a second and comes back, which a lateral velocity
+differentiated from the track shows as a short spike (the real sample's |v_y| decorrelates
+within 0.3 s and has a heavy tail where a smooth error alone keeps it correlated for a second).
+:func:`tracking_noise` draws all three, per track.
 """
 
 from __future__ import annotations
@@ -21,7 +25,9 @@ NOISE_KERNEL_SPAN = 4.0
 def tracking_noise(track_start: np.ndarray, n_rows: int, std: float,
                    rng: np.random.Generator, *, correlation_s: float = 1.0,
                    jitter_std: float = 0.0, amplitude_spread: float = 0.0,
-                   amplitude_max: float = np.inf) -> np.ndarray:
+                   amplitude_max: float = np.inf, glitch_std: float = 0.0,
+                   glitch_correlation_s: float = 0.2, glitch_rate_hz: float = 0.4
+                   ) -> np.ndarray:
     """Per-row tracking noise, shape ``(n_rows,)``, independent per track.
 
     ``track_start`` holds the first row of each track (rows sorted by track, then frame).
@@ -37,8 +43,12 @@ def tracking_noise(track_start: np.ndarray, n_rows: int, std: float,
     gives a rare track metres of error (a lane's width, beyond any video tracker, and off the
     road: :func:`laneintent.data.sources.sim_fcd.check_noisy_lateral`), and the bound lowers
     ``E[factor**2]`` to :func:`amplitude_power`.
+    ``glitch_std``: glitches on top, of overall standard deviation ``glitch_std``
+    (:func:`glitch_impulses` convolved with the Gaussian kernel of ``glitch_correlation_s``): the
+    autocorrelation of a smooth part of that correlation time, but a sparse, heavy-tailed one,
+    ``glitch_rate_hz`` glitches per second on average.
     """
-    if n_rows == 0 or (std <= 0 and jitter_std <= 0):
+    if n_rows == 0 or (std <= 0 and jitter_std <= 0 and glitch_std <= 0):
         return np.zeros(n_rows)
     lengths = np.diff(np.append(track_start, n_rows))
     width = int(lengths.max())
@@ -52,8 +62,27 @@ def tracking_noise(track_start: np.ndarray, n_rows: int, std: float,
         padded += std * factor * fftconvolve(white, kernel[None, :], mode="valid", axes=1)
     if jitter_std > 0:
         padded += jitter_std * rng.standard_normal((len(lengths), width))
+    if glitch_std > 0:
+        kernel = noise_kernel(glitch_correlation_s)
+        half = len(kernel) // 2
+        impulses = glitch_impulses((len(lengths), width + 2 * half), glitch_rate_hz, rng)
+        padded += glitch_std * fftconvolve(impulses, kernel[None, :], mode="valid", axes=1)
     mask = np.arange(width)[None, :] < lengths[:, None]
     return padded[mask]
+
+
+def glitch_impulses(shape: tuple[int, ...], rate_hz: float,
+                    rng: np.random.Generator) -> np.ndarray:
+    """Sparse driving noise of the glitches, unit variance: a frame carries an impulse with
+    probability ``p = rate_hz * FRAME_PERIOD_S`` (a normal draw over ``sqrt(p)``), else 0.
+
+    The normal draws come first, then the uniform ones, each of ``shape``.
+    """
+    share = rate_hz * FRAME_PERIOD_S
+    if not 0 < share <= 1:
+        raise ValueError(f"glitch_rate_hz = {rate_hz:g}: must lie in (0, {1 / FRAME_PERIOD_S:g}]")
+    size = rng.standard_normal(shape)
+    return np.where(rng.random(shape) < share, size / np.sqrt(share), 0.0)
 
 
 def noise_kernel(correlation_s: float) -> np.ndarray:

@@ -16,7 +16,9 @@ loop sees one step at a time; :class:`LiveTracks` does the same per step:
   and one more per row gives exactly that sum at every row without any future state of the
   vehicle. Only the order in which the generator's numbers are assigned differs from the
   offline run (which draws one matrix for all tracks of a finished recording), so the noise is
-  the same process with other draws, not the same numbers;
+  the same process with other draws, not the same numbers. The lateral glitches
+  (``noise_glitch_m``) are a second such sum over their own ring of sparse impulses
+  (:func:`laneintent.data.noise.glitch_impulses`);
 * :func:`laneintent.data.sources.sim_fcd.written_positions` rounds the positions and reads the
   lane ids exactly as the offline conversion does, and the written feet become SI values as
   :func:`laneintent.data.sources.ngsim_units.to_si` makes them when the text file is read back
@@ -31,7 +33,7 @@ import numpy as np
 import pyarrow as pa
 
 from laneintent.config import SimConfig
-from laneintent.data.noise import amplitude_factor, noise_kernel
+from laneintent.data.noise import amplitude_factor, glitch_impulses, noise_kernel
 from laneintent.data.schema import FEET
 from laneintent.data.sites import SiteGeometry
 from laneintent.data.sources.ngsim_units import to_si
@@ -93,8 +95,9 @@ class CausalTrackingNoise:
 
     Per vehicle and axis (0 lateral, 1 longitudinal) a ring of the ``2 h + 1`` white samples the
     kernel spans; a vehicle's first row draws its amplitude factors and ``2 h`` samples, every
-    row one more sample per axis (plus the white jitter, if any). ``next_rows`` returns the
-    noise of each given vehicle's next row.
+    row one more sample per axis (plus the white jitter, if any); the lateral glitches, if
+    any, keep a ring of their own. ``next_rows`` returns the noise of each given vehicle's next
+    row.
     """
 
     def __init__(self, config: SimConfig, rng: np.random.Generator) -> None:
@@ -107,7 +110,11 @@ class CausalTrackingNoise:
         self.amplitude_max = shape["amplitude_max"]
         self.kernel = noise_kernel(shape["correlation_s"])
         self.span = len(self.kernel)
+        self.glitch_std = config.noise_glitch_m
+        self.glitch_rate_hz = shape["glitch_rate_hz"]
+        self.glitch_kernel = noise_kernel(shape["glitch_correlation_s"])
         self._white = np.zeros((0, 2, self.span))
+        self._impulses = np.zeros((0, len(self.glitch_kernel)))
         self._factor = np.zeros((0, 2))
         self._rows = np.zeros(0, dtype=np.int64)
         self._started = np.zeros(0, dtype=bool)
@@ -119,6 +126,8 @@ class CausalTrackingNoise:
             return
         new = max(size, 2 * old, 64)
         self._white = np.concatenate([self._white, np.zeros((new - old, 2, self.span))])
+        self._impulses = np.concatenate(
+            [self._impulses, np.zeros((new - old, len(self.glitch_kernel)))])
         self._factor = np.concatenate([self._factor, np.ones((new - old, 2))])
         self._rows = np.concatenate([self._rows, np.zeros(new - old, dtype=np.int64)])
         self._started = np.concatenate([self._started, np.zeros(new - old, dtype=bool)])
@@ -152,8 +161,23 @@ class CausalTrackingNoise:
             noise = self.std[None, :] * self._factor[vehicle] * (window @ self.kernel)
         if self.jitter_std > 0:
             noise = noise + self.jitter_std * self.rng.standard_normal((n, 2))
+        if self.glitch_std > 0:
+            noise[:, 0] += self.glitch_std * self._glitch_window(vehicle, new, row)
         self._rows[vehicle] = row + 1
         return noise
+
+
+    def _glitch_window(self, vehicle: np.ndarray, new: np.ndarray, row: np.ndarray
+                       ) -> np.ndarray:
+        """Unit-variance glitch noise ``(n,)`` at ``row`` of each vehicle (lateral axis)."""
+        span = len(self.glitch_kernel)
+        if len(new):
+            self._impulses[new, : span - 1] = glitch_impulses((len(new), span - 1),
+                                                              self.glitch_rate_hz, self.rng)
+        self._impulses[vehicle, (row + span - 1) % span] = glitch_impulses(
+            (len(vehicle),), self.glitch_rate_hz, self.rng)
+        ring = (row[:, None] + np.arange(span)[None, :]) % span
+        return np.take_along_axis(self._impulses[vehicle], ring, axis=1) @ self.glitch_kernel
 
 
 class LiveTracks:

@@ -138,6 +138,28 @@ def test_tracking_noise_moves_positions_but_not_the_lane_ids() -> None:
     assert moved["Lane_ID"].tolist() == expected.tolist()
 
 
+def test_glitches_move_the_lateral_position_only() -> None:
+    # Only glitches (no smooth noise): Local_Y stays the true one to the written precision,
+    # Local_X carries sparse bumps of ~0.05 m standard deviation (0.4 per second), eight
+    # vehicles of 250 s each, crawling (2 m/s) so that they stay in the section.
+    g = sim_geometry("us101")
+    lane3 = -(g.lane(3).left + g.lane(3).right) / 2
+    fcd = _fcd([(10.0 + 0.1 * k, name, 100.0 + 0.2 * k, lane3, 2.0, "c2s0")
+                for name in "abcdefgh" for k in range(2500)])
+    quiet = fcd_to_ngsim(fcd, g, replace(SimConfig(), tracking_noise=False), warmup_s=10.0,
+                         noise_seed=3, start_ms=1_000_000, origin_ft=(0.0, 0.0))
+    glitchy = replace(SimConfig(), noise_lateral_m=0.0, noise_longitudinal_m=0.0,
+                      noise_glitch_m=0.05)
+    rows = fcd_to_ngsim(fcd, g, glitchy, warmup_s=10.0, noise_seed=3, start_ms=1_000_000,
+                        origin_ft=(0.0, 0.0))
+    assert rows["Local_Y"].tolist() == quiet["Local_Y"].tolist()
+    offset = (rows["Local_X"].to_numpy() - quiet["Local_X"].to_numpy()) * FEET
+    assert offset.std() == pytest.approx(0.05, rel=0.12)
+    # Mostly still, now and then a bump: the median offset is a fraction of the std.
+    assert np.median(np.abs(offset)) < 0.5 * offset.std()
+    assert rows["Lane_ID"].tolist() == quiet["Lane_ID"].tolist()
+
+
 def test_noise_beyond_the_roads_plausible_range_names_the_noise_settings() -> None:
     # A vehicle 4.8 m left of the leftmost border (the parser allows 5 m): as tracked without
     # noise it passes; 0.5 m of smooth noise over 20 s carries it past the 5 m, and the error
@@ -158,7 +180,7 @@ def test_noise_beyond_the_roads_plausible_range_names_the_noise_settings() -> No
     message = str(caught.value)
     assert message.startswith("params: download.sim.noise_lateral_m = 0.5 with "
                               "noise_amplitude_spread = 0 (factor at most noise_amplitude_max "
-                              "= 4) and noise_jitter_m = 0: ")
+                              "= 4), noise_jitter_m = 0 and noise_glitch_m = 0: ")
     assert "moves vehicle 1 at frame " in message
     assert f"from Local_X {true_x:.2f} m to " in message
     assert f"outside the {low:.2f} to {high:.2f} m the road allows" in message

@@ -9,7 +9,8 @@ Floating-car data (front-bumper centre positions) of the recorded section become
   and axis a smooth, stationary Gaussian process (standard deviation ``noise_lateral_m`` /
   ``noise_longitudinal_m``, autocorrelation ``exp(-lag**2 / (2 noise_correlation_s**2))``), the
   slow wander of a video tracker's box, plus optional frame-to-frame jitter
-  (``noise_jitter_m``). The smooth part has a finite derivative (standard deviation
+  (``noise_jitter_m``) and sparse lateral glitches (``noise_glitch_m``: short bumps, the box
+  jumping for a fraction of a second). The smooth part has a finite derivative (standard deviation
   ``std / noise_correlation_s``), so a lateral velocity differentiated from the noisy track
   stays as small as NGSIM's; white jitter would turn 0.1 m into ~1.4 m/s
   (:func:`laneintent.data.noise.tracking_noise`).
@@ -181,8 +182,9 @@ def check_noisy_lateral(written_x: np.ndarray, true_x: np.ndarray, vehicle: np.n
     raise ConfigError(
         f"params: download.sim.noise_lateral_m = {config.noise_lateral_m:g} with "
         f"noise_amplitude_spread = {config.noise_amplitude_spread:g} (factor at most "
-        f"noise_amplitude_max = {config.noise_amplitude_max:g}) and noise_jitter_m = "
-        f"{config.noise_jitter_m:g}: the tracking noise "
+        f"noise_amplitude_max = {config.noise_amplitude_max:g}), noise_jitter_m = "
+        f"{config.noise_jitter_m:g} and noise_glitch_m = {config.noise_glitch_m:g}: the tracking "
+        "noise "
         f"moves vehicle {vehicle[row]} at frame {frame[row]} from Local_X "
         f"{true_x[row]:.2f} m to {written_x[row]:.2f} m, outside the {low:.2f} to {high:.2f} m "
         f"the road allows ({len(outside)} rows in all); lower one of them")
@@ -209,11 +211,21 @@ def _vehicle_ids(sumo_id: np.ndarray, frame: np.ndarray) -> np.ndarray:
 
 def noise_shape(config: SimConfig) -> dict[str, float]:
     """The :func:`~laneintent.data.noise.tracking_noise` keywords of ``config``'s tracking
-    noise (both axes; the standard deviation is per axis)."""
+    noise (both axes; the standard deviations are per axis: :func:`axis_stds`)."""
     return {"correlation_s": config.noise_correlation_s,
             "jitter_std": config.noise_jitter_m,
             "amplitude_spread": config.noise_amplitude_spread,
-            "amplitude_max": config.noise_amplitude_max}
+            "amplitude_max": config.noise_amplitude_max,
+            "glitch_correlation_s": config.noise_glitch_correlation_s,
+            "glitch_rate_hz": config.noise_glitch_rate_hz}
+
+
+def axis_stds(config: SimConfig) -> tuple[dict[str, float], dict[str, float]]:
+    """The per-axis :func:`~laneintent.data.noise.tracking_noise` keywords (lateral,
+    longitudinal): the smooth part's ``std`` on both, the glitches on the lateral axis only
+    (fitted to the real sample's lateral velocity; its longitudinal error was not)."""
+    return ({"std": config.noise_lateral_m, "glitch_std": config.noise_glitch_m},
+            {"std": config.noise_longitudinal_m, "glitch_std": 0.0})
 
 
 def _tracked_positions(local_x: np.ndarray, local_y: np.ndarray, track_start: np.ndarray,
@@ -230,9 +242,9 @@ def _tracked_positions(local_x: np.ndarray, local_y: np.ndarray, track_start: np
     if config.tracking_noise and n:
         rng = np.random.default_rng(noise_seed)
         shape = noise_shape(config)
-        local_x = local_x + tracking_noise(track_start, n, config.noise_lateral_m, rng, **shape)
-        local_y = local_y + tracking_noise(track_start, n, config.noise_longitudinal_m, rng,
-                                           **shape)
+        lateral, longitudinal = axis_stds(config)
+        local_x = local_x + tracking_noise(track_start, n, rng=rng, **lateral, **shape)
+        local_y = local_y + tracking_noise(track_start, n, rng=rng, **longitudinal, **shape)
     return written_positions(local_x, local_y, true_x, true_y, geometry, config)
 
 
