@@ -37,7 +37,12 @@ from laneintent.data.noise import amplitude_factor, glitch_impulses, noise_kerne
 from laneintent.data.schema import FEET
 from laneintent.data.sites import SiteGeometry
 from laneintent.data.sources.ngsim_units import to_si
-from laneintent.data.sources.sim_fcd import noise_shape, vehicle_sizes, written_positions
+from laneintent.data.sources.sim_fcd import (
+    axis_stds,
+    noise_shape,
+    vehicle_sizes,
+    written_positions,
+)
 from laneintent.live.slots import Slots
 
 
@@ -110,7 +115,7 @@ class CausalTrackingNoise:
         self.amplitude_max = shape["amplitude_max"]
         self.kernel = noise_kernel(shape["correlation_s"])
         self.span = len(self.kernel)
-        self.glitch_std = config.noise_glitch_m
+        self.glitch_std = axis_stds(config)[0]["glitch_std"]
         self.glitch_rate_hz = shape["glitch_rate_hz"]
         self.glitch_kernel = noise_kernel(shape["glitch_correlation_s"])
         self._white = np.zeros((0, 2, self.span))
