@@ -93,7 +93,8 @@ download:
     # 0.93 / 0.90 / 0.85. 0.05 m at 0.4 per second fits that (0.80 / 0.43 / 0.19), the neighbours'
     # |dvy| p90 (0.46 -> 0.73, real 0.73-0.85) and |v_y| away from changes (KS 0.12 -> 0.04), but
     # over seeds 0-9 lowers real balanced accuracy by 0.024 [0.010, 0.037] (9 of 10 seeds) and
-    # LCR recall 0.748 -> 0.683 (metrics/seed_spread_glitch.json; README "Tracking glitches").
+    # LCR recall 0.748 -> 0.683 (metrics/seed_spread_glitch.json; README "Tracking glitches");
+    # 0.2 per second loses as much over seeds 0-4 (metrics/seed_spread_glitch_02hz.json).
     noise_glitch_m: 0.0
     noise_glitch_correlation_s: 0.2  # a glitch's duration (Gaussian bump, as noise_correlation_s)
     noise_glitch_rate_hz: 0.4       # glitches per second per track, on average
