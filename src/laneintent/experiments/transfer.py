@@ -265,6 +265,11 @@ def table_lateral_motion(table: pa.Table, interim_lanes: frozenset[int],
     return vehicle_lateral_motion(*columns, interim_lanes, events, local_y_span)
 
 
+_EMPTY_LATERAL = {"away": np.zeros(0), "near": np.zeros(0),
+                  "lag_sums": np.zeros((0, len(AUTOCORRELATION_LAGS_S), 6))}
+""":func:`vehicle_lateral_motion`'s result for no recordings."""
+
+
 def trajectory_measures(files: list[Path], min_dwell_frames: int,
                         local_y_span: tuple[float, float]) -> TrajectoryMeasures:
     """The :class:`TrajectoryMeasures` of several recordings (trajectory files), each read and
@@ -290,7 +295,3 @@ def trajectory_measures(files: list[Path], min_dwell_frames: int,
         vehicle_hours=hours,
         lateral={key: np.concatenate([part[key] for part in lateral]) if lateral else empty
                  for key, empty in _EMPTY_LATERAL.items()})
-
-
-_EMPTY_LATERAL = {"away": np.zeros(0), "near": np.zeros(0),
-                  "lag_sums": np.zeros((0, len(AUTOCORRELATION_LAGS_S), 6))}

@@ -119,7 +119,7 @@ class CausalTrackingNoise:
         self.glitch_rate_hz = shape["glitch_rate_hz"]
         self.glitch_kernel = noise_kernel(shape["glitch_correlation_s"])
         self._white = np.zeros((0, 2, self.span))
-        self._impulses = np.zeros((0, len(self.glitch_kernel)))
+        self._impulses = np.zeros((0, 1, len(self.glitch_kernel)))
         self._factor = np.zeros((0, 2))
         self._rows = np.zeros(0, dtype=np.int64)
         self._started = np.zeros(0, dtype=bool)
@@ -132,7 +132,7 @@ class CausalTrackingNoise:
         new = max(size, 2 * old, 64)
         self._white = np.concatenate([self._white, np.zeros((new - old, 2, self.span))])
         self._impulses = np.concatenate(
-            [self._impulses, np.zeros((new - old, len(self.glitch_kernel)))])
+            [self._impulses, np.zeros((new - old, 1, len(self.glitch_kernel)))])
         self._factor = np.concatenate([self._factor, np.ones((new - old, 2))])
         self._rows = np.concatenate([self._rows, np.zeros(new - old, dtype=np.int64)])
         self._started = np.concatenate([self._started, np.zeros(new - old, dtype=bool)])
@@ -160,29 +160,32 @@ class CausalTrackingNoise:
         row = self._rows[vehicle]
         noise = np.zeros((n, 2))
         if smooth:
-            self._white[vehicle, :, (row + span - 1) % span] = self.rng.standard_normal((n, 2))
-            ring = (row[:, None] + np.arange(span)[None, :]) % span  # white[j + m], m = 0..2h
-            window = np.take_along_axis(self._white[vehicle], ring[:, None, :], axis=2)
-            noise = self.std[None, :] * self._factor[vehicle] * (window @ self.kernel)
+            window = _push_and_sum(self._white, vehicle, row, self.rng.standard_normal((n, 2)),
+                                   self.kernel)
+            noise = self.std[None, :] * self._factor[vehicle] * window
         if self.jitter_std > 0:
             noise = noise + self.jitter_std * self.rng.standard_normal((n, 2))
         if self.glitch_std > 0:
-            noise[:, 0] += self.glitch_std * self._glitch_window(vehicle, new, row)
+            span = self._impulses.shape[-1]
+            if len(new):
+                self._impulses[new, :, : span - 1] = glitch_impulses(
+                    (len(new), 1, span - 1), self.glitch_rate_hz, self.rng)
+            glitches = _push_and_sum(self._impulses, vehicle, row,
+                                     glitch_impulses((n, 1), self.glitch_rate_hz, self.rng),
+                                     self.glitch_kernel)
+            noise[:, 0] += self.glitch_std * glitches[:, 0]
         self._rows[vehicle] = row + 1
         return noise
 
 
-    def _glitch_window(self, vehicle: np.ndarray, new: np.ndarray, row: np.ndarray
-                       ) -> np.ndarray:
-        """Unit-variance glitch noise ``(n,)`` at ``row`` of each vehicle (lateral axis)."""
-        span = len(self.glitch_kernel)
-        if len(new):
-            self._impulses[new, : span - 1] = glitch_impulses((len(new), span - 1),
-                                                              self.glitch_rate_hz, self.rng)
-        self._impulses[vehicle, (row + span - 1) % span] = glitch_impulses(
-            (len(vehicle),), self.glitch_rate_hz, self.rng)
-        ring = (row[:, None] + np.arange(span)[None, :]) % span
-        return np.take_along_axis(self._impulses[vehicle], ring, axis=1) @ self.glitch_kernel
+def _push_and_sum(rings: np.ndarray, vehicle: np.ndarray, row: np.ndarray, newest: np.ndarray,
+                  kernel: np.ndarray) -> np.ndarray:
+    """Write each vehicle's ``newest`` samples ``(n, A)`` into its rings ``(V, A, span)`` (the
+    sample ``j + 2h`` of row ``j``) and return ``sum_m kernel[m] * ring[j + m]``, ``(n, A)``."""
+    span = rings.shape[-1]
+    rings[vehicle, :, (row + span - 1) % span] = newest
+    ring = (row[:, None] + np.arange(span)[None, :]) % span  # sample j + m, m = 0..2h
+    return np.take_along_axis(rings[vehicle], ring[:, None, :], axis=2) @ kernel
 
 
 class LiveTracks:
