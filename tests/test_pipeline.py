@@ -126,6 +126,14 @@ def test_repro_produces_every_metric_and_says_the_data_is_simulated(repo: Path) 
     assert all(low <= r <= high for low, r, high in zip(
         correlation["real_ci_low"], correlation["real"], correlation["real_ci_high"],
         strict=True))
+    # The sample's lateral track jumps (>= 0.5 m/s against the 0.8 s before) twice as often
+    # near a change as away from one, beyond both intervals; 13,864 of its frames
+    # have the 8 frames before them.
+    jump = fidelity["vehicle_lateral"]["jump_share"]
+    assert jump["real"] == {"away": 0.1199, "near": 0.2801}
+    assert jump["real_ci_low"]["near"] > jump["real_ci_high"]["away"]
+    assert (lateral["abs_jump_away_from_changes"]["n_real"],
+            lateral["abs_jump_near_changes"]["n_real"]) == (12968, 896)
     # The neighbours of the sample's 242 LK windows, by lane.
     assert {name: m["n_real"] for name, m in fidelity["neighbour_lateral"].items()} == {
         "own_lane_abs_dvy_lk": 382, "left_lane_abs_dvy_lk": 485, "right_lane_abs_dvy_lk": 487}

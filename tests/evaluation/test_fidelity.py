@@ -300,7 +300,13 @@ def test_vehicle_lateral_motion_splits_every_frame_by_its_distance_to_a_change()
     compared = compare_lateral_motion(motion, inside)
     assert compared["time_share_near_changes"] == {"simulated": round(40 / 53, 4),
                                                    "real": round(10 / 23, 4)}
-    assert set(compared["measures"]) == {"abs_v_y_away_from_changes", "abs_v_y_near_changes"}
+    assert set(compared["measures"]) == {"abs_v_y_away_from_changes", "abs_v_y_near_changes",
+                                         "abs_jump_away_from_changes", "abs_jump_near_changes"}
+    # Vehicle 2 drifts steadily (no jump) from frame 9 on, the first with 8 frames before it:
+    # 1 away frame (9) and 40 near; vehicle 1 has no frame 8 frames into its track.
+    assert (len(motion["jump_away"]), len(motion["jump_near"])) == (1, 40)
+    np.testing.assert_allclose(motion["jump_near"], 0.0, atol=1e-9)
+    assert motion["jump_counts"].tolist() == [[1, 0, 40, 0]]
     assert compared["measures"]["abs_v_y_near_changes"]["real"]["p50"] == 0.5
 
 
@@ -342,10 +348,52 @@ def test_lateral_velocity_autocorrelation_pairs_frames_of_one_vehicle_by_lag() -
     constant[1, 0] = [2, 1.5, 4, 1.25, 8, 3]  # b = (2, 2): no correlation defined
     assert np.isnan(pooled_autocorrelation(constant[1:])[0])
     assert pooled_autocorrelation(sums)[0] == pytest.approx(expected)
-    motion = {"away": np.ones(3), "near": np.ones(1), "lag_sums": sums}
+    motion = {"away": np.ones(3), "near": np.ones(1), "lag_sums": sums,
+              "jump_away": np.zeros(3), "jump_near": np.zeros(1),
+              "jump_counts": np.array([[3, 0, 1, 0]])}
     compared = compare_lateral_motion(motion, motion, resamples=200)["v_y_autocorrelation_away"]
     assert compared["simulated"][0] == compared["real"][0] == round(expected, 4)
     assert compared["n_vehicles"] == {"simulated": 2, "real": 2}
     # Resampling the two real vehicles: either alone (-1) or both; the interval spans them.
     assert compared["real_ci_low"][0] == -1.0
     assert compared["real_ci_high"][0] == pytest.approx(round(expected, 4), abs=1e-4)
+
+
+def test_lateral_jumps_against_the_frames_before_and_their_shares() -> None:
+    from laneintent.data.lanechanges import find_lane_changes
+    from laneintent.evaluation.fidelity import (
+        JUMP_STEP_FRAMES,
+        JUMP_STEPS,
+        JUMP_THRESHOLD_M_S,
+        compare_lateral_motion,
+        vehicle_lateral_motion,
+    )
+
+    assert (JUMP_STEP_FRAMES, JUMP_STEPS, JUMP_THRESHOLD_M_S) == (2, 4, 0.5)
+    # Vehicle 1, frames 0-11: still, a 0.08 m bump at frame 9 (v_y +0.8, then -0.8 at 10),
+    # still again. Jumps from frame 9 on: +0.8 (frames 1-7 still), -0.8, then 0 - 0.8 / 4.
+    # Vehicle 2, frames 0-9 without frame 5: frame 9 needs 7 and 5, so it has no jump.
+    vehicle = np.r_[np.full(12, 1), np.full(9, 2)]
+    frame = np.r_[np.arange(12), [0, 1, 2, 3, 4, 6, 7, 8, 9]]
+    local_x = np.r_[[0.0] * 9 + [0.08, 0.0, 0.0], 0.1 * np.arange(9)]
+    lane = np.ones(21, dtype=int)
+    events = find_lane_changes(vehicle, frame, lane, set(), 5)
+    motion = vehicle_lateral_motion(vehicle, frame, local_x, lane, np.zeros(21), set(), events)
+    np.testing.assert_allclose(motion["jump_away"], [0.8, 0.8, 0.2], atol=1e-9)
+    assert len(motion["jump_near"]) == 0
+    assert motion["jump_counts"].tolist() == [[3, 2, 0, 0]]
+    # Frames near a change count apart: vehicle 1 changes lane at frame 10.
+    lane_change = np.r_[[1] * 10 + [2] * 2, np.ones(9, dtype=int)]
+    changing = vehicle_lateral_motion(vehicle, frame, local_x, lane_change, np.zeros(21),
+                                      set(), find_lane_changes(vehicle, frame, lane_change,
+                                                               set(), 2))
+    np.testing.assert_allclose(changing["jump_near"], [0.8, 0.8, 0.2], atol=1e-9)
+    assert changing["jump_counts"].tolist() == [[0, 0, 3, 2]]
+    # Shares pooled over vehicles; the real interval resamples vehicles: one of them alone
+    # (away 1/4 or 3/4) or both (4/8).
+    simulated = {**motion, "jump_counts": np.array([[4, 1, 2, 2], [4, 3, 0, 0]])}
+    jump = compare_lateral_motion(simulated, simulated, resamples=400)["jump_share"]
+    assert jump["threshold_m_s"] == 0.5
+    assert jump["simulated"] == jump["real"] == {"away": 0.5, "near": 1.0}
+    assert jump["real_ci_low"] == {"away": 0.25, "near": 1.0}
+    assert jump["real_ci_high"] == {"away": 0.75, "near": 1.0}

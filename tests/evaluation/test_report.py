@@ -176,6 +176,17 @@ def test_imbalance_transfer_and_fidelity_sections() -> None:
         "over the real vehicles) at a lag of 0.1 s: 0.930 against 0.640 [0.550, 0.700]; "
         "0.3 s: 0.840 against 0.210 [0.100, –]: how soon the lateral velocity forgets "
         "itself.")
+    assert not any(line.startswith("Share of frames whose v_y jumps") for line in correlated)
+    fidelity["vehicle_lateral"]["jump_share"] = {
+        "threshold_m_s": 0.5, "simulated": {"away": 0.005, "near": 0.019},
+        "real": {"away": 0.12, "near": 0.286}, "real_ci_low": {"away": 0.108, "near": 0.223},
+        "real_ci_high": {"away": 0.132, "near": None}}
+    jumpy = lines_of(fidelity=fidelity)
+    assert jumpy[jumpy.index(lateral) + 4] == (
+        "Share of frames whose v_y jumps at least 0.5 m/s from the 0.8 s before (what a "
+        "window's last step shows), simulated against real (bootstrap over the real "
+        "vehicles): away from changes 0.005 against 0.120 [0.108, 0.132]; near one 0.019 "
+        "against 0.286 [0.223, –].")
     transfer["clean"]["events"]["median_observed_s"] = 2.9
     spanned = lines_of(imbalance=imbalance, transfer=transfer, fidelity=fidelity)
     assert ("Real lane-change events: 9 with windows (8 observed at TTLC ≥ 1s, 7 observed at "

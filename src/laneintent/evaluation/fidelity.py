@@ -31,7 +31,10 @@ here is a gap in what the model learns from:
     autocorrelation of v_y away from changes at :data:`AUTOCORRELATION_LAGS_S`, pooled over
     frame pairs of one vehicle, with a bootstrap interval over the real vehicles: how fast the
     lateral velocity the classifier reads forgets itself (a smooth tracking error keeps it
-    correlated for a second, the real track's glitches do not).
+    correlated for a second, the real track's glitches do not). And its *jumps* (v_y against
+    the 0.8 s before, :data:`JUMP_STEPS`) away from and near changes, with the share of frames
+    whose jump reaches :data:`JUMP_THRESHOLD_M_S`: whether a sudden lateral step goes with
+    lane changes (as on the real road) or with every frame alike.
 ``lane_change_direction``
     Per site, left and right lane-change events and left changes per right change: simulated,
     the real sample (US-101 only) and the paper-derived target
@@ -66,7 +69,7 @@ Wasserstein-1 distance (in the measure's unit) and the two-sample Kolmogorov-Smi
 from __future__ import annotations
 
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 import scipy.stats
@@ -104,6 +107,14 @@ NEAR_CHANGE_S = 2.0
 """A frame this close (s) to one of its vehicle's lane changes is *near* it."""
 AUTOCORRELATION_LAGS_S = (0.1, 0.2, 0.3, 0.5, 1.0)
 """Lags (s) of the v_y autocorrelation in :func:`vehicle_lateral_motion`."""
+JUMP_STEP_FRAMES = 2
+JUMP_STEPS = 4
+"""A frame's lateral *jump*: its v_y minus the mean v_y of the ``JUMP_STEPS`` frames
+``JUMP_STEP_FRAMES``, ``2 * JUMP_STEP_FRAMES``, ... before it, what a window's last time step
+shows against the 0.8 s before it with the default downsampling
+(:func:`laneintent.experiments.window_slices.last_step_jump`)."""
+JUMP_THRESHOLD_M_S = 0.5
+"""A jump at least this large (m/s) counts in ``vehicle_lateral.jump_share``."""
 
 
 def bin_name(low: float, high: float) -> str:
@@ -165,6 +176,10 @@ def vehicle_lateral_motion(vehicle: np.ndarray, frame: np.ndarray, local_x: np.n
     ``(V, L, 6)``: per vehicle with away frames and lag of :data:`AUTOCORRELATION_LAGS_S`, the
     sums ``(n, Σa, Σb, Σa², Σb², Σab)`` over its pairs of away frames ``a = v_y(f)``,
     ``b = v_y(f + lag)`` (:func:`pooled_autocorrelation`; vehicles are the bootstrap's unit).
+    ``"jump_away"`` and ``"jump_near"``: the |jump| (:data:`JUMP_STEPS`) of every counted frame
+    whose track has the earlier frames it needs, and ``"jump_counts"`` ``(V, 4)``: per vehicle
+    with such frames, its away frames, those with |jump| >= :data:`JUMP_THRESHOLD_M_S`, its
+    near frames and those with a jump that large.
 
     Rows sorted by (vehicle, frame); ``v_y`` is the backward difference of ``local_x`` over the
     frame step, as ``preprocess`` computes it; a track's first row has none and is left out
@@ -182,7 +197,8 @@ def vehicle_lateral_motion(vehicle: np.ndarray, frame: np.ndarray, local_x: np.n
     # frame) on a line where different vehicles lie further apart than any window.
     vehicle_index = np.cumsum(~same_track)  # rows come sorted by vehicle
     reach = round(NEAR_CHANGE_S / FRAME_PERIOD_S)
-    spacing = int(frame.max() - frame.min()) + 2 * reach + 1 if n else 1
+    margin = max(reach, JUMP_STEPS * JUMP_STEP_FRAMES)
+    spacing = int(frame.max() - frame.min()) + 2 * margin + 1 if n else 1
     key = vehicle_index.astype(np.int64) * spacing + (frame - (frame.min() if n else 0))
     near = np.zeros(n, dtype=bool)
     if len(events.row):
@@ -192,8 +208,35 @@ def vehicle_lateral_motion(vehicle: np.ndarray, frame: np.ndarray, local_x: np.n
             near |= np.abs(event_key[neighbour] - key) <= reach
     keep = ~np.isnan(v_y) & _counted_rows(lane_id, local_y, interim_lanes, local_y_span)
     away = keep & ~near
+    jump = np.abs(_jumps(v_y, key))
+    has_jump = keep & ~np.isnan(jump)
     return {"away": np.abs(v_y[away]), "near": np.abs(v_y[keep & near]),
-            "lag_sums": _lag_sums(v_y, frame, vehicle_index, away)}
+            "lag_sums": _lag_sums(v_y, frame, vehicle_index, away),
+            "jump_away": jump[has_jump & ~near], "jump_near": jump[has_jump & near],
+            "jump_counts": _jump_counts(jump, vehicle_index, has_jump, near)}
+
+
+def _jumps(v_y: np.ndarray, key: np.ndarray) -> np.ndarray:
+    """``(N,)`` each row's jump (:data:`JUMP_STEPS`), NaN where its track lacks a row (or a
+    v_y) at one of the earlier frames; ``key``: sorted, frame-spaced keys of one vehicle."""
+    before = np.zeros(len(v_y))
+    for step in range(1, JUMP_STEPS + 1):
+        wanted = key - step * JUMP_STEP_FRAMES
+        at = np.clip(np.searchsorted(key, wanted), 0, max(len(key) - 1, 0))
+        before += np.where(key[at] == wanted, v_y[at], np.nan) if len(key) else 0.0
+    return v_y - before / JUMP_STEPS
+
+
+def _jump_counts(jump: np.ndarray, vehicle_index: np.ndarray, has_jump: np.ndarray,
+                 near: np.ndarray) -> np.ndarray:
+    """The ``"jump_counts"`` of :func:`vehicle_lateral_motion`, ``(V, 4)``."""
+    n_vehicles = int(vehicle_index[-1]) if len(jump) else 0
+    owner = vehicle_index - 1
+    large = has_jump & (np.nan_to_num(jump) >= JUMP_THRESHOLD_M_S)
+    counts = np.stack([np.bincount(owner[mask], minlength=n_vehicles)
+                       for mask in (has_jump & ~near, large & ~near, has_jump & near,
+                                    large & near)], axis=1)
+    return counts[counts[:, [0, 2]].sum(axis=1) > 0].astype(np.int64)
 
 
 def _lag_sums(v_y: np.ndarray, frame: np.ndarray, vehicle_index: np.ndarray,
@@ -236,27 +279,35 @@ def compare_lateral_motion(simulated: Mapping[str, np.ndarray], real: Mapping[st
     """Simulated against real :func:`vehicle_lateral_motion`: both |v_y| splits compared, each
     side's share of vehicle-time near a change, and the v_y autocorrelation away from changes
     per lag with the real one's percentile bootstrap interval (``resamples`` resamples of the
-    real vehicles at ``level``)."""
+    real vehicles at ``level``), and the lateral jumps: their |jump| away from and near changes
+    compared, and the share of frames with a jump of at least :data:`JUMP_THRESHOLD_M_S` away
+    and near, with the real shares' bootstrap interval over the same resampled vehicles."""
     def share(motion: Mapping[str, np.ndarray]) -> float | None:
         frames = len(motion["away"]) + len(motion["near"])
         return round(len(motion["near"]) / frames, 4) if frames else None
 
-    names = {"away": "abs_v_y_away_from_changes", "near": "abs_v_y_near_changes"}
-    real_sums = np.asarray(real["lag_sums"])
-    low = high = np.full(len(AUTOCORRELATION_LAGS_S), np.nan)
-    if len(real_sums):
-        draws = np.random.default_rng(seed).integers(0, len(real_sums),
-                                                     size=(resamples, len(real_sums)))
-        tail = (1.0 - level) / 2.0
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            low, high = np.nanquantile(pooled_autocorrelation(real_sums[draws]),
-                                       [tail, 1.0 - tail], axis=0)
+    names = {"away": "abs_v_y_away_from_changes", "near": "abs_v_y_near_changes",
+             "jump_away": "abs_jump_away_from_changes", "jump_near": "abs_jump_near_changes"}
+    real_sums, real_counts = np.asarray(real["lag_sums"]), np.asarray(real["jump_counts"])
+    rng = np.random.default_rng(seed)
+    low, high = _vehicle_bootstrap(pooled_autocorrelation, real_sums,
+                                   len(AUTOCORRELATION_LAGS_S), resamples, level, rng)
+    jump_low, jump_high = _vehicle_bootstrap(_jump_shares, real_counts, 2, resamples, level,
+                                             rng)
     return {
         "near_change_s": NEAR_CHANGE_S,
         "time_share_near_changes": {"simulated": share(simulated), "real": share(real)},
         "measures": compare({names[k]: simulated[k] for k in names},
                             {names[k]: real[k] for k in names}),
+        "jump_share": {
+            "threshold_m_s": JUMP_THRESHOLD_M_S,
+            "simulated": dict(zip(("away", "near"), _rounded(
+                _jump_shares(np.asarray(simulated["jump_counts"]))), strict=True)),
+            "real": dict(zip(("away", "near"), _rounded(_jump_shares(real_counts)),
+                             strict=True)),
+            "real_ci_low": dict(zip(("away", "near"), _rounded(jump_low), strict=True)),
+            "real_ci_high": dict(zip(("away", "near"), _rounded(jump_high), strict=True)),
+        },
         "v_y_autocorrelation_away": {
             "lag_s": list(AUTOCORRELATION_LAGS_S),
             "simulated": _rounded(pooled_autocorrelation(simulated["lag_sums"])),
@@ -267,6 +318,32 @@ def compare_lateral_motion(simulated: Mapping[str, np.ndarray], real: Mapping[st
                            "real": int(len(real_sums))},
         },
     }
+
+
+def _vehicle_bootstrap(statistic: Callable[[np.ndarray], np.ndarray], per_vehicle: np.ndarray,
+                       size: int, resamples: int, level: float, rng: np.random.Generator
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Percentile interval ``(low, high)``, each ``(size,)``, of ``statistic`` over
+    ``resamples`` resamples of the vehicles (rows of ``per_vehicle``, ``(V, ...)``, passed as
+    ``(resamples, V, ...)``); NaN without vehicles, NaN draws left out."""
+    if not len(per_vehicle):
+        return np.full(size, np.nan), np.full(size, np.nan)
+    draws = rng.integers(0, len(per_vehicle), size=(resamples, len(per_vehicle)))
+    tail = (1.0 - level) / 2.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        low, high = np.nanquantile(statistic(per_vehicle[draws]), [tail, 1.0 - tail], axis=0)
+    return low, high
+
+
+def _jump_shares(counts: np.ndarray) -> np.ndarray:
+    """``(..., 2)`` shares of frames with a large jump, away and near, of ``counts``
+    ``(..., V, 4)`` (:func:`vehicle_lateral_motion`'s ``"jump_counts"``) summed over
+    vehicles; NaN without frames."""
+    totals = np.asarray(counts, dtype=np.float64).sum(axis=-2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.stack([totals[..., 1] / totals[..., 0], totals[..., 3] / totals[..., 2]],
+                        axis=-1)
 
 
 def _quantiles(values: np.ndarray) -> dict[str, float | None]:

@@ -305,7 +305,20 @@ def _vehicle_lateral(lateral: Mapping[str, Any]) -> list[str]:
             f"sample's stretch, {'; '.join(parts)}. Share of vehicle-time within "
             f"{lateral['near_change_s']:g} s of a change: simulated {_f(share['simulated'])}, "
             f"real {_f(share['real'])}.", "",
-            *_autocorrelation(lateral.get("v_y_autocorrelation_away"))]
+            *_autocorrelation(lateral.get("v_y_autocorrelation_away")),
+            *_jump_share(lateral.get("jump_share"))]
+
+
+def _jump_share(entry: Mapping[str, Any] | None) -> list[str]:
+    """The share of frames with a large lateral jump, away from and near changes."""
+    if not entry:
+        return []
+    cells = [f"{label} {_f(entry['simulated'][side])} against {_f(entry['real'][side])} "
+             f"[{_f(entry['real_ci_low'][side])}, {_f(entry['real_ci_high'][side])}]"
+             for side, label in (("away", "away from changes"), ("near", "near one"))]
+    return [f"Share of frames whose v_y jumps at least {entry['threshold_m_s']:g} m/s from the "
+            f"0.8 s before (what a window's last step shows), simulated against real "
+            f"(bootstrap over the real vehicles): {'; '.join(cells)}.", ""]
 
 
 def _autocorrelation(entry: Mapping[str, Any] | None) -> list[str]:
