@@ -59,6 +59,7 @@ stages:
       - download.sim.noise_glitch_m
       - download.sim.noise_glitch_correlation_s
       - download.sim.noise_glitch_rate_hz
+      - download.sim.noise_glitch_rate_per_m_s
       - download.sim.noise_moves_lanes
       - download.portal.base_url
       - download.portal.dataset
@@ -544,6 +545,7 @@ stages:
       - download.sim.noise_glitch_m
       - download.sim.noise_glitch_correlation_s
       - download.sim.noise_glitch_rate_hz
+      - download.sim.noise_glitch_rate_per_m_s
       - download.sim.noise_moves_lanes
       - download.portal.base_url
       - download.portal.dataset

@@ -98,6 +98,13 @@ download:
     noise_glitch_m: 0.0
     noise_glitch_correlation_s: 0.2  # a glitch's duration (Gaussian bump, as noise_correlation_s)
     noise_glitch_rate_hz: 0.4       # glitches per second per track, on average
+    # Glitches that also follow the true lateral speed (more per second per m/s): off. 2.0 with
+    # noise_glitch_m 0.05 fits how much more often the real track jumps near changes (frames
+    # jumping >= 0.5 m/s away / near: 0.13 / 0.27, real 0.12 / 0.28; fidelity.json
+    # vehicle_lateral.jump_share) but over seeds 0-9 lowers real balanced accuracy by 0.029
+    # [0.012, 0.045] and LCR recall 0.748 -> 0.681 (metrics/seed_spread_glitch_speed.json): the
+    # real jumps before a change point toward the new lane, glitches either way (README).
+    noise_glitch_rate_per_m_s: 0.0
     noise_moves_lanes: false  # lane ids from the true position (true: off the noisy one, +~17 % fake changes)
   portal:
     base_url: https://data.transportation.gov

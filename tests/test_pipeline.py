@@ -129,9 +129,14 @@ def test_repro_produces_every_metric_and_says_the_data_is_simulated(repo: Path) 
     # The sample's lateral track jumps (>= 0.5 m/s against the 0.8 s before) twice as often
     # near a change as away from one, beyond both intervals; 13,864 of its frames
     # have the 8 frames before them.
+    # In the 4 s before a crossing its jumps go toward the new lane four times as often as
+    # back (a step of the change, not symmetric tracking error), beyond both intervals.
     jump = fidelity["vehicle_lateral"]["jump_share"]
-    assert jump["real"] == {"away": 0.1199, "near": 0.2801}
+    assert jump["real"] == {"away": 0.1199, "near": 0.2801, "before_change_toward": 0.2105,
+                            "before_change_against": 0.0542}
     assert jump["real_ci_low"]["near"] > jump["real_ci_high"]["away"]
+    assert jump["real_ci_low"]["before_change_toward"] > jump["real_ci_high"][
+        "before_change_against"]
     assert (lateral["abs_jump_away_from_changes"]["n_real"],
             lateral["abs_jump_near_changes"]["n_real"]) == (12968, 896)
     # The neighbours of the sample's 242 LK windows, by lane.

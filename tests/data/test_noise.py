@@ -136,6 +136,58 @@ def test_glitches_add_to_the_smooth_noise_without_changing_its_draws() -> None:
     assert kurtosis(v_added.ravel()) > 5
 
 
+def test_glitch_impulses_vary_in_rate_not_in_size() -> None:
+    rate = np.where(np.arange(1000) < 500, 0.4, 2.0)[None, :].repeat(2000, axis=0)
+    impulses = glitch_impulses(rate.shape, rate, np.random.default_rng(3), base_rate_hz=0.4)
+    slow, fast = impulses[:, :500], impulses[:, 500:]
+    assert np.mean(slow != 0) == pytest.approx(0.04, rel=0.03)
+    assert np.mean(fast != 0) == pytest.approx(0.2, rel=0.02)
+    # Each impulse as large as at the base rate: N(0, 1) / sqrt(0.04) on both halves.
+    for part in (slow, fast):
+        assert np.abs(part[part != 0]).mean() == pytest.approx(np.sqrt(2 / np.pi) / 0.2,
+                                                               rel=0.03)
+    # One rate for all: the draws of the scalar rate, impulse for impulse.
+    same = glitch_impulses((50, 40), np.full((50, 40), 0.4), np.random.default_rng(5),
+                           base_rate_hz=0.4)
+    np.testing.assert_array_equal(same, glitch_impulses((50, 40), 0.4,
+                                                        np.random.default_rng(5)))
+    # At most one impulse per frame: a rate above 10 per second fills every frame.
+    full = glitch_impulses((4, 6), np.full((4, 6), 40.0), np.random.default_rng(0),
+                           base_rate_hz=0.4)
+    assert np.all(full != 0)
+    with pytest.raises(ValueError, match="one value"):
+        glitch_impulses((3,), np.full(3, 0.4), np.random.default_rng(0))
+    with pytest.raises(ValueError, match="negative"):
+        glitch_impulses((3,), np.array([0.4, -1.0, 0.4]), np.random.default_rng(0),
+                        base_rate_hz=0.4)
+
+
+def test_glitches_follow_the_lateral_speed_where_their_bump_begins() -> None:
+    # Half the tracks still, half moving sideways at 1 m/s in rows 100-119 only. Base rate 0.1
+    # per second, +2 per second per m/s: 2.1 per second on the moving rows, 21 times the
+    # variance of the base rate's glitches (each glitch as large).
+    length, n_tracks = 300, 400
+    starts = np.arange(2 * n_tracks) * length
+    speed = np.zeros((2 * n_tracks, length))
+    speed[n_tracks:, 100:120] = 1.0
+    glitches = tracking_noise(starts, 2 * n_tracks * length, 0.0, np.random.default_rng(2),
+                              glitch_std=0.05, glitch_correlation_s=0.2, glitch_rate_hz=0.1,
+                              glitch_rate_per_m_s=2.0,
+                              lateral_speed=speed.ravel()).reshape(2 * n_tracks, length)
+    still, moving = glitches[:n_tracks], glitches[n_tracks:]
+    half = len(noise_kernel(0.2)) // 2
+    # A bump that begins at row r covers rows r .. r + 2h: the moving rows' glitches fill
+    # rows 100 .. 119 + 2h, centred h rows after the rows that drew them.
+    inside = moving[:, 100 + half:120 + half]
+    assert inside.var() == pytest.approx(0.05**2 * 21, rel=0.15)
+    assert moving[:, :100].var() == pytest.approx(0.05**2, rel=0.25)
+    assert moving[:, 120 + 2 * half + 1:].var() == pytest.approx(0.05**2, rel=0.2)
+    assert still.var() == pytest.approx(0.05**2, rel=0.2)
+    with pytest.raises(ValueError, match="lateral speed"):
+        tracking_noise(starts, 2 * n_tracks * length, 0.0, np.random.default_rng(2),
+                       glitch_std=0.05, glitch_rate_per_m_s=1.0)
+
+
 def test_track_starts_marks_the_first_row_of_each_run() -> None:
     assert track_starts(np.array([4, 4, 9, 9, 9, 2])).tolist() == [0, 2, 5]
     assert track_starts(np.array([], dtype=int)).tolist() == []

@@ -303,10 +303,11 @@ def test_vehicle_lateral_motion_splits_every_frame_by_its_distance_to_a_change()
     assert set(compared["measures"]) == {"abs_v_y_away_from_changes", "abs_v_y_near_changes",
                                          "abs_jump_away_from_changes", "abs_jump_near_changes"}
     # Vehicle 2 drifts steadily (no jump) from frame 9 on, the first with 8 frames before it:
-    # 1 away frame (9) and 40 near; vehicle 1 has no frame 8 frames into its track.
+    # 1 away frame (9) and 40 near, 21 of them (9-29) before its crossing at frame 30;
+    # vehicle 1 has no frame 8 frames into its track.
     assert (len(motion["jump_away"]), len(motion["jump_near"])) == (1, 40)
     np.testing.assert_allclose(motion["jump_near"], 0.0, atol=1e-9)
-    assert motion["jump_counts"].tolist() == [[1, 0, 40, 0]]
+    assert motion["jump_counts"].tolist() == [[1, 0, 40, 0, 21, 0, 0]]
     assert compared["measures"]["abs_v_y_near_changes"]["real"]["p50"] == 0.5
 
 
@@ -350,7 +351,7 @@ def test_lateral_velocity_autocorrelation_pairs_frames_of_one_vehicle_by_lag() -
     assert pooled_autocorrelation(sums)[0] == pytest.approx(expected)
     motion = {"away": np.ones(3), "near": np.ones(1), "lag_sums": sums,
               "jump_away": np.zeros(3), "jump_near": np.zeros(1),
-              "jump_counts": np.array([[3, 0, 1, 0]])}
+              "jump_counts": np.array([[3, 0, 1, 0, 0, 0, 0]])}
     compared = compare_lateral_motion(motion, motion, resamples=200)["v_y_autocorrelation_away"]
     assert compared["simulated"][0] == compared["real"][0] == round(expected, 4)
     assert compared["n_vehicles"] == {"simulated": 2, "real": 2}
@@ -381,19 +382,28 @@ def test_lateral_jumps_against_the_frames_before_and_their_shares() -> None:
     motion = vehicle_lateral_motion(vehicle, frame, local_x, lane, np.zeros(21), set(), events)
     np.testing.assert_allclose(motion["jump_away"], [0.8, 0.8, 0.2], atol=1e-9)
     assert len(motion["jump_near"]) == 0
-    assert motion["jump_counts"].tolist() == [[3, 2, 0, 0]]
-    # Frames near a change count apart: vehicle 1 changes lane at frame 10.
+    assert motion["jump_counts"].tolist() == [[3, 2, 0, 0, 0, 0, 0]]
+    # Frames near a change count apart: vehicle 1 changes lane at frame 10, to the right; its
+    # frame 9, the one before the crossing with a jump, jumps +0.8 m/s: toward the new lane.
     lane_change = np.r_[[1] * 10 + [2] * 2, np.ones(9, dtype=int)]
     changing = vehicle_lateral_motion(vehicle, frame, local_x, lane_change, np.zeros(21),
                                       set(), find_lane_changes(vehicle, frame, lane_change,
                                                                set(), 2))
     np.testing.assert_allclose(changing["jump_near"], [0.8, 0.8, 0.2], atol=1e-9)
-    assert changing["jump_counts"].tolist() == [[0, 0, 3, 2]]
+    assert changing["jump_counts"].tolist() == [[0, 0, 3, 2, 1, 1, 0]]
+    # The same bump before a change to the left: against the new lane.
+    lane_left = np.r_[[2] * 10 + [1] * 2, np.ones(9, dtype=int)]
+    left = vehicle_lateral_motion(vehicle, frame, local_x, lane_left, np.zeros(21), set(),
+                                  find_lane_changes(vehicle, frame, lane_left, set(), 2))
+    assert left["jump_counts"].tolist() == [[0, 0, 3, 2, 1, 0, 1]]
     # Shares pooled over vehicles; the real interval resamples vehicles: one of them alone
     # (away 1/4 or 3/4) or both (4/8).
-    simulated = {**motion, "jump_counts": np.array([[4, 1, 2, 2], [4, 3, 0, 0]])}
+    simulated = {**motion, "jump_counts": np.array([[4, 1, 2, 2, 4, 1, 2],
+                                                    [4, 3, 0, 0, 0, 0, 0]])}
     jump = compare_lateral_motion(simulated, simulated, resamples=400)["jump_share"]
-    assert jump["threshold_m_s"] == 0.5
-    assert jump["simulated"] == jump["real"] == {"away": 0.5, "near": 1.0}
-    assert jump["real_ci_low"] == {"away": 0.25, "near": 1.0}
-    assert jump["real_ci_high"] == {"away": 0.75, "near": 1.0}
+    assert (jump["threshold_m_s"], jump["before_change_s"]) == (0.5, 4.0)
+    assert jump["simulated"] == jump["real"] == {
+        "away": 0.5, "near": 1.0, "before_change_toward": 0.25, "before_change_against": 0.5}
+    assert jump["real_ci_low"] == {"away": 0.25, "near": 1.0, "before_change_toward": 0.25,
+                                   "before_change_against": 0.5}
+    assert jump["real_ci_high"]["away"] == 0.75

@@ -187,6 +187,16 @@ def test_imbalance_transfer_and_fidelity_sections() -> None:
         "window's last step shows), simulated against real (bootstrap over the real "
         "vehicles): away from changes 0.005 against 0.120 [0.108, 0.132]; near one 0.019 "
         "against 0.286 [0.223, –].")
+    share = fidelity["vehicle_lateral"]["jump_share"]
+    share["before_change_s"] = 4.0
+    for name, toward, against in (("simulated", 0.003, 0.001), ("real", 0.2, 0.05),
+                                  ("real_ci_low", 0.15, 0.03), ("real_ci_high", 0.25, 0.07)):
+        share[name].update(before_change_toward=toward, before_change_against=against)
+    directed = lines_of(fidelity=fidelity)
+    assert directed[directed.index(lateral) + 4].endswith(
+        "near one 0.019 against 0.286 [0.223, –]; in the 4 s before a crossing toward the new "
+        "lane 0.003 against 0.200 [0.150, 0.250], toward the old one 0.001 against 0.050 "
+        "[0.030, 0.070].")
     transfer["clean"]["events"]["median_observed_s"] = 2.9
     spanned = lines_of(imbalance=imbalance, transfer=transfer, fidelity=fidelity)
     assert ("Real lane-change events: 9 with windows (8 observed at TTLC ≥ 1s, 7 observed at "

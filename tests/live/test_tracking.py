@@ -110,6 +110,34 @@ def test_causal_glitches_have_the_statistics_of_the_offline_glitches() -> None:
     assert v_live == pytest.approx(v_offline, rel=0.03)
 
 
+def test_causal_glitches_follow_the_lateral_speed_as_offline() -> None:
+    # Every track moves sideways at 0.5 m/s in rows 40-59 only; with 6 more glitches per
+    # second per m/s those rows begin 3.4 per second, the others 0.4 (first row: no speed).
+    config = dataclasses.replace(SIM, noise_lateral_m=0.0, noise_longitudinal_m=0.0,
+                                 noise_glitch_m=0.05, noise_glitch_rate_per_m_s=6.0)
+    n_tracks, rows = 3000, 120
+    speed = np.zeros(rows)
+    speed[40:60] = 0.5
+    noise = CausalTrackingNoise(config, np.random.default_rng(5))
+    vehicles = np.arange(1, n_tracks + 1)
+    live = np.stack([noise.next_rows(vehicles, np.full(n_tracks, speed[j]))[:, 0]
+                     for j in range(rows)], axis=1)
+    offline = tracking_noise(track_starts(np.repeat(np.arange(n_tracks), rows)),
+                             n_tracks * rows, rng=np.random.default_rng(6),
+                             lateral_speed=np.tile(speed, n_tracks), **axis_stds(config)[0],
+                             **noise_shape(config)).reshape(n_tracks, rows)
+    half = len(noise_kernel(0.2)) // 2
+    for glitches in (live, offline):
+        # Bumps begun on rows 40-59 are centred h rows later: 8.5 times the variance there.
+        assert glitches[:, 40 + half:60 + half].var() == pytest.approx(8.5 * 0.05**2, rel=0.08)
+        assert glitches[:, 80:].var() == pytest.approx(0.05**2, rel=0.1)
+    np.testing.assert_allclose(live.var(axis=0)[30:90].reshape(6, 10).mean(axis=1),
+                               offline.var(axis=0)[30:90].reshape(6, 10).mean(axis=1),
+                               rtol=0.15)
+    with pytest.raises(ValueError, match="lateral speed"):
+        CausalTrackingNoise(config, np.random.default_rng(0)).next_rows(vehicles)
+
+
 def test_causal_noise_spreads_the_amplitude_per_vehicle_as_offline() -> None:
     """Default spread 0.8: per-track amplitude log-normal, overall std kept at ``std``."""
     live = _live_noise(SIM, 20000, 40, seed=7)
@@ -145,6 +173,23 @@ def test_ids_follow_first_appearance_in_the_section_ties_by_sumo_name() -> None:
     second = tracks.observe(2, _scene(["up", "m.9", "m.10"], [1.0, 101.0, 51.0], [lane2] * 3))
     assert second.vehicle_id.tolist() == [1, 2, 3]
     assert second.true_y.tolist() == [51.0, 101.0, 1.0]  # sorted by id: m.10, m.9, up
+
+
+def test_live_tracks_hand_the_noise_each_vehicles_true_lateral_speed() -> None:
+    config = dataclasses.replace(SIM, noise_glitch_m=0.05, noise_glitch_rate_per_m_s=2.0)
+    tracks = LiveTracks(GEOMETRY, config, noise_seed=0)
+    seen = []
+    original = tracks.noise.next_rows
+    tracks.noise.next_rows = lambda vehicle, speed: seen.append(speed) or original(vehicle, speed)
+    lane2 = -(GEOMETRY.lane(2).left + GEOMETRY.lane(2).right) / 2
+    tracks.observe(1, _scene(["a", "b"], [100.0, 50.0], [lane2, lane2]))
+    # "a" (id 1) moves 0.1 m to the left, "b" (id 2) 0.05 m to the right; "c" is new.
+    tracks.observe(2, _scene(["a", "b", "c"], [101.0, 51.0, 10.0],
+                             [lane2 + 0.1, lane2 - 0.05, lane2]))
+    tracks.observe(3, _scene(["c"], [11.0], [lane2 + 0.02]))
+    np.testing.assert_allclose(seen[0], [0.0, 0.0])
+    np.testing.assert_allclose(seen[1], [1.0, 0.5, 0.0], atol=1e-9)
+    np.testing.assert_allclose(seen[2], [0.2], atol=1e-9)
 
 
 def test_rows_without_noise_equal_the_offline_conversion() -> None:

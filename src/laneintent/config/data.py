@@ -59,7 +59,8 @@ class SimConfig:
     noise amplitude (some vehicles are tracked worse than others), bounded by
     ``noise_amplitude_max`` (times ``noise_lateral_m`` at most); ``noise_glitch_m`` = standard
     deviation of sparse lateral tracking glitches (``noise_glitch_rate_hz`` per second on
-    average, each a Gaussian bump of correlation time ``noise_glitch_correlation_s``);
+    average, each a Gaussian bump of correlation time ``noise_glitch_correlation_s``; plus
+    ``noise_glitch_rate_per_m_s`` per second for each m/s of the vehicle's true lateral speed);
     ``noise_moves_lanes``: read
     lane ids off the noisy position (tracker drift near a border becomes a lane change) instead
     of the true one.
@@ -110,6 +111,7 @@ class SimConfig:
     noise_glitch_m: float = field(default=0.0, metadata=limits(min=0, max=1))
     noise_glitch_correlation_s: float = field(default=0.2, metadata=limits(gt=0, max=5))
     noise_glitch_rate_hz: float = field(default=0.4, metadata=limits(gt=0, max=10))
+    noise_glitch_rate_per_m_s: float = field(default=0.0, metadata=limits(min=0, max=50))
     noise_moves_lanes: bool = False
 
     def __post_init__(self) -> None:

@@ -26,7 +26,8 @@ def tracking_noise(track_start: np.ndarray, n_rows: int, std: float,
                    rng: np.random.Generator, *, correlation_s: float = 1.0,
                    jitter_std: float = 0.0, amplitude_spread: float = 0.0,
                    amplitude_max: float = np.inf, glitch_std: float = 0.0,
-                   glitch_correlation_s: float = 0.2, glitch_rate_hz: float = 0.4
+                   glitch_correlation_s: float = 0.2, glitch_rate_hz: float = 0.4,
+                   glitch_rate_per_m_s: float = 0.0, lateral_speed: np.ndarray | None = None
                    ) -> np.ndarray:
     """Per-row tracking noise, shape ``(n_rows,)``, independent per track.
 
@@ -47,6 +48,11 @@ def tracking_noise(track_start: np.ndarray, n_rows: int, std: float,
     (:func:`glitch_impulses` convolved with the Gaussian kernel of ``glitch_correlation_s``): the
     autocorrelation of a smooth part of that correlation time, but a sparse, heavy-tailed one,
     ``glitch_rate_hz`` glitches per second on average.
+    ``glitch_rate_per_m_s``: glitches come more often while the vehicle moves sideways, at
+    ``glitch_rate_hz + glitch_rate_per_m_s * lateral_speed`` per second (``lateral_speed``:
+    the true |lateral speed| per row, m/s, ``(n_rows,)``), each glitch as large as at the base
+    rate (:func:`glitch_impulses`); a glitch's rate is that of the row where its bump begins
+    (its first row under the kernel), so a causal generator can draw it the same way.
     """
     if n_rows == 0 or (std <= 0 and jitter_std <= 0 and glitch_std <= 0):
         return np.zeros(n_rows)
@@ -65,24 +71,47 @@ def tracking_noise(track_start: np.ndarray, n_rows: int, std: float,
     if glitch_std > 0:
         kernel = noise_kernel(glitch_correlation_s)
         half = len(kernel) // 2
-        impulses = glitch_impulses((len(lengths), width + 2 * half), glitch_rate_hz, rng)
+        rate: float | np.ndarray = glitch_rate_hz
+        if glitch_rate_per_m_s > 0:
+            if lateral_speed is None or len(lateral_speed) != n_rows:
+                raise ValueError("glitch_rate_per_m_s > 0 needs the lateral speed of every row")
+            rate = glitch_rate_hz + glitch_rate_per_m_s * _bump_start_rows(
+                np.abs(np.asarray(lateral_speed, dtype=np.float64)), track_start, lengths,
+                width + 2 * half, 2 * half)
+        impulses = glitch_impulses((len(lengths), width + 2 * half), rate, rng,
+                                   base_rate_hz=glitch_rate_hz)
         padded += glitch_std * fftconvolve(impulses, kernel[None, :], mode="valid", axes=1)
     mask = np.arange(width)[None, :] < lengths[:, None]
     return padded[mask]
 
 
-def glitch_impulses(shape: tuple[int, ...], rate_hz: float,
-                    rng: np.random.Generator) -> np.ndarray:
-    """Sparse driving noise of the glitches, unit variance: a frame carries an impulse with
-    probability ``p = rate_hz * FRAME_PERIOD_S`` (a normal draw over ``sqrt(p)``), else 0.
+def glitch_impulses(shape: tuple[int, ...], rate_hz: float | np.ndarray,
+                    rng: np.random.Generator, base_rate_hz: float | None = None) -> np.ndarray:
+    """Sparse driving noise of the glitches: a frame carries an impulse with probability
+    ``p = rate_hz * FRAME_PERIOD_S`` (a normal draw over ``sqrt(p0)``), else 0.
 
-    The normal draws come first, then the uniform ones, each of ``shape``.
+    ``p0`` is the share of ``base_rate_hz`` (default ``rate_hz``), so at the base rate the
+    impulses have unit variance; ``rate_hz`` may vary per frame (an array of ``shape``), more
+    impulses of the same size where it is higher, at most one per frame. The normal draws come
+    first, then the uniform ones, each of ``shape``.
     """
-    share = rate_hz * FRAME_PERIOD_S
-    if not 0 < share <= 1:
-        raise ValueError(f"glitch_rate_hz = {rate_hz:g}: must lie in (0, {1 / FRAME_PERIOD_S:g}]")
+    base = rate_hz if base_rate_hz is None else base_rate_hz
+    if np.ndim(base) != 0 or not 0 < base * FRAME_PERIOD_S <= 1:
+        raise ValueError(f"glitch_rate_hz = {base}: must be one value in "
+                         f"(0, {1 / FRAME_PERIOD_S:g}]")
+    share = np.minimum(np.asarray(rate_hz, dtype=np.float64) * FRAME_PERIOD_S, 1.0)
+    if np.any(share < 0):
+        raise ValueError("glitch rates must not be negative")
     size = rng.standard_normal(shape)
-    return np.where(rng.random(shape) < share, size / np.sqrt(share), 0.0)
+    return np.where(rng.random(shape) < share, size / np.sqrt(base * FRAME_PERIOD_S), 0.0)
+
+
+def _bump_start_rows(values: np.ndarray, track_start: np.ndarray, lengths: np.ndarray,
+                     width: int, lead: int) -> np.ndarray:
+    """``(K, width)``: per track, for padded impulse ``k`` the value of row ``k - lead`` of
+    ``values (n_rows,)`` (the row its bump begins at), clipped to the track's rows."""
+    offset = np.clip(np.arange(width)[None, :] - lead, 0, (lengths - 1)[:, None])
+    return values[track_start[:, None] + offset]
 
 
 def noise_kernel(correlation_s: float) -> np.ndarray:

@@ -34,7 +34,10 @@ here is a gap in what the model learns from:
     correlated for a second, the real track's glitches do not). And its *jumps* (v_y against
     the 0.8 s before, :data:`JUMP_STEPS`) away from and near changes, with the share of frames
     whose jump reaches :data:`JUMP_THRESHOLD_M_S`: whether a sudden lateral step goes with
-    lane changes (as on the real road) or with every frame alike.
+    lane changes (as on the real road) or with every frame alike; and in the
+    :data:`BEFORE_CHANGE_S` before a crossing, the shares of frames jumping that much toward
+    the new lane and back toward the old one: a step of the change itself, or symmetric
+    tracking error.
 ``lane_change_direction``
     Per site, left and right lane-change events and left changes per right change: simulated,
     the real sample (US-101 only) and the paper-derived target
@@ -115,6 +118,9 @@ shows against the 0.8 s before it with the default downsampling
 (:func:`laneintent.experiments.window_slices.last_step_jump`)."""
 JUMP_THRESHOLD_M_S = 0.5
 """A jump at least this large (m/s) counts in ``vehicle_lateral.jump_share``."""
+BEFORE_CHANGE_S = 4.0
+"""Frames up to this long (s) before one of its vehicle's crossings are *before* that change
+(the TTLCs of lane-change windows): their jumps are counted toward and against its side."""
 
 
 def bin_name(low: float, high: float) -> str:
@@ -177,9 +183,11 @@ def vehicle_lateral_motion(vehicle: np.ndarray, frame: np.ndarray, local_x: np.n
     sums ``(n, Σa, Σb, Σa², Σb², Σab)`` over its pairs of away frames ``a = v_y(f)``,
     ``b = v_y(f + lag)`` (:func:`pooled_autocorrelation`; vehicles are the bootstrap's unit).
     ``"jump_away"`` and ``"jump_near"``: the |jump| (:data:`JUMP_STEPS`) of every counted frame
-    whose track has the earlier frames it needs, and ``"jump_counts"`` ``(V, 4)``: per vehicle
+    whose track has the earlier frames it needs, and ``"jump_counts"`` ``(V, 7)``: per vehicle
     with such frames, its away frames, those with |jump| >= :data:`JUMP_THRESHOLD_M_S`, its
-    near frames and those with a jump that large.
+    near frames and those with a jump that large, its frames within :data:`BEFORE_CHANGE_S`
+    before a crossing, and those whose jump reaches the threshold toward the new lane and
+    against it.
 
     Rows sorted by (vehicle, frame); ``v_y`` is the backward difference of ``local_x`` over the
     frame step, as ``preprocess`` computes it; a track's first row has none and is left out
@@ -197,23 +205,32 @@ def vehicle_lateral_motion(vehicle: np.ndarray, frame: np.ndarray, local_x: np.n
     # frame) on a line where different vehicles lie further apart than any window.
     vehicle_index = np.cumsum(~same_track)  # rows come sorted by vehicle
     reach = round(NEAR_CHANGE_S / FRAME_PERIOD_S)
-    margin = max(reach, JUMP_STEPS * JUMP_STEP_FRAMES)
+    lead = round(BEFORE_CHANGE_S / FRAME_PERIOD_S)
+    margin = max(reach, lead, JUMP_STEPS * JUMP_STEP_FRAMES)
     spacing = int(frame.max() - frame.min()) + 2 * margin + 1 if n else 1
     key = vehicle_index.astype(np.int64) * spacing + (frame - (frame.min() if n else 0))
     near = np.zeros(n, dtype=bool)
+    side = np.zeros(n)  # +1 / -1: right / left, the side of a change at most `lead` frames on
     if len(events.row):
-        event_key = np.sort(key[np.asarray(events.row)])
+        order = np.argsort(key[np.asarray(events.row)])
+        event_key = key[np.asarray(events.row)][order]
         at = np.searchsorted(event_key, key)
         for neighbour in (np.clip(at - 1, 0, None), np.clip(at, None, len(event_key) - 1)):
             near |= np.abs(event_key[neighbour] - key) <= reach
+        following = np.minimum(np.searchsorted(event_key, key, side="right"),
+                               len(event_key) - 1)
+        ahead = event_key[following] - key
+        event_side = np.where(np.asarray(events.direction)[order] == LEFT, -1.0, 1.0)
+        side = np.where((ahead > 0) & (ahead <= lead), event_side[following], 0.0)
     keep = ~np.isnan(v_y) & _counted_rows(lane_id, local_y, interim_lanes, local_y_span)
     away = keep & ~near
-    jump = np.abs(_jumps(v_y, key))
+    signed_jump = _jumps(v_y, key)
+    jump = np.abs(signed_jump)
     has_jump = keep & ~np.isnan(jump)
     return {"away": np.abs(v_y[away]), "near": np.abs(v_y[keep & near]),
             "lag_sums": _lag_sums(v_y, frame, vehicle_index, away),
             "jump_away": jump[has_jump & ~near], "jump_near": jump[has_jump & near],
-            "jump_counts": _jump_counts(jump, vehicle_index, has_jump, near)}
+            "jump_counts": _jump_counts(signed_jump, vehicle_index, has_jump, near, side)}
 
 
 def _jumps(v_y: np.ndarray, key: np.ndarray) -> np.ndarray:
@@ -227,16 +244,22 @@ def _jumps(v_y: np.ndarray, key: np.ndarray) -> np.ndarray:
     return v_y - before / JUMP_STEPS
 
 
-def _jump_counts(jump: np.ndarray, vehicle_index: np.ndarray, has_jump: np.ndarray,
-                 near: np.ndarray) -> np.ndarray:
-    """The ``"jump_counts"`` of :func:`vehicle_lateral_motion`, ``(V, 4)``."""
-    n_vehicles = int(vehicle_index[-1]) if len(jump) else 0
+def _jump_counts(signed_jump: np.ndarray, vehicle_index: np.ndarray, has_jump: np.ndarray,
+                 near: np.ndarray, side: np.ndarray) -> np.ndarray:
+    """The ``"jump_counts"`` of :func:`vehicle_lateral_motion`, ``(V, 7)``; ``side``: per row
+    the side (+1 right, -1 left, 0 none) of the change it is before."""
+    n_vehicles = int(vehicle_index[-1]) if len(signed_jump) else 0
     owner = vehicle_index - 1
-    large = has_jump & (np.nan_to_num(jump) >= JUMP_THRESHOLD_M_S)
+    jump = np.nan_to_num(signed_jump)
+    large = has_jump & (np.abs(jump) >= JUMP_THRESHOLD_M_S)
+    before = has_jump & (side != 0)
+    toward = jump * side
     counts = np.stack([np.bincount(owner[mask], minlength=n_vehicles)
                        for mask in (has_jump & ~near, large & ~near, has_jump & near,
-                                    large & near)], axis=1)
-    return counts[counts[:, [0, 2]].sum(axis=1) > 0].astype(np.int64)
+                                    large & near, before,
+                                    before & (toward >= JUMP_THRESHOLD_M_S),
+                                    before & (toward <= -JUMP_THRESHOLD_M_S))], axis=1)
+    return counts[counts[:, [0, 2, 4]].sum(axis=1) > 0].astype(np.int64)
 
 
 def _lag_sums(v_y: np.ndarray, frame: np.ndarray, vehicle_index: np.ndarray,
@@ -292,8 +315,8 @@ def compare_lateral_motion(simulated: Mapping[str, np.ndarray], real: Mapping[st
     rng = np.random.default_rng(seed)
     low, high = _vehicle_bootstrap(pooled_autocorrelation, real_sums,
                                    len(AUTOCORRELATION_LAGS_S), resamples, level, rng)
-    jump_low, jump_high = _vehicle_bootstrap(_jump_shares, real_counts, 2, resamples, level,
-                                             rng)
+    jump_low, jump_high = _vehicle_bootstrap(_jump_shares, real_counts, len(JUMP_SHARES),
+                                             resamples, level, rng)
     return {
         "near_change_s": NEAR_CHANGE_S,
         "time_share_near_changes": {"simulated": share(simulated), "real": share(real)},
@@ -301,12 +324,11 @@ def compare_lateral_motion(simulated: Mapping[str, np.ndarray], real: Mapping[st
                             {names[k]: real[k] for k in names}),
         "jump_share": {
             "threshold_m_s": JUMP_THRESHOLD_M_S,
-            "simulated": dict(zip(("away", "near"), _rounded(
-                _jump_shares(np.asarray(simulated["jump_counts"]))), strict=True)),
-            "real": dict(zip(("away", "near"), _rounded(_jump_shares(real_counts)),
-                             strict=True)),
-            "real_ci_low": dict(zip(("away", "near"), _rounded(jump_low), strict=True)),
-            "real_ci_high": dict(zip(("away", "near"), _rounded(jump_high), strict=True)),
+            "before_change_s": BEFORE_CHANGE_S,
+            **{name: dict(zip(JUMP_SHARES, _rounded(values), strict=True)) for name, values in (
+                ("simulated", _jump_shares(np.asarray(simulated["jump_counts"]))),
+                ("real", _jump_shares(real_counts)),
+                ("real_ci_low", jump_low), ("real_ci_high", jump_high))},
         },
         "v_y_autocorrelation_away": {
             "lag_s": list(AUTOCORRELATION_LAGS_S),
@@ -336,13 +358,19 @@ def _vehicle_bootstrap(statistic: Callable[[np.ndarray], np.ndarray], per_vehicl
     return low, high
 
 
+JUMP_SHARES = ("away", "near", "before_change_toward", "before_change_against")
+"""The shares of ``vehicle_lateral.jump_share``, in :func:`_jump_shares` order."""
+
+
 def _jump_shares(counts: np.ndarray) -> np.ndarray:
-    """``(..., 2)`` shares of frames with a large jump, away and near, of ``counts``
-    ``(..., V, 4)`` (:func:`vehicle_lateral_motion`'s ``"jump_counts"``) summed over
-    vehicles; NaN without frames."""
+    """``(..., 4)`` shares of frames with a large jump (:data:`JUMP_SHARES`: away, near, and
+    before a crossing toward and against the new lane) of ``counts`` ``(..., V, 7)``
+    (:func:`vehicle_lateral_motion`'s ``"jump_counts"``) summed over vehicles; NaN without
+    frames."""
     totals = np.asarray(counts, dtype=np.float64).sum(axis=-2)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.stack([totals[..., 1] / totals[..., 0], totals[..., 3] / totals[..., 2]],
+        return np.stack([totals[..., 1] / totals[..., 0], totals[..., 3] / totals[..., 2],
+                         totals[..., 5] / totals[..., 4], totals[..., 6] / totals[..., 4]],
                         axis=-1)
 
 

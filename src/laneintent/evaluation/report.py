@@ -313,9 +313,16 @@ def _jump_share(entry: Mapping[str, Any] | None) -> list[str]:
     """The share of frames with a large lateral jump, away from and near changes."""
     if not entry:
         return []
-    cells = [f"{label} {_f(entry['simulated'][side])} against {_f(entry['real'][side])} "
-             f"[{_f(entry['real_ci_low'][side])}, {_f(entry['real_ci_high'][side])}]"
-             for side, label in (("away", "away from changes"), ("near", "near one"))]
+    def cell(key: str, label: str) -> str:
+        return (f"{label} {_f(entry['simulated'].get(key))} against "
+                f"{_f(entry['real'].get(key))} [{_f(entry['real_ci_low'].get(key))}, "
+                f"{_f(entry['real_ci_high'].get(key))}]")
+
+    cells = [cell("away", "away from changes"), cell("near", "near one")]
+    if "before_change_toward" in entry["real"]:
+        cells.append(f"in the {entry['before_change_s']:g} s before a crossing "
+                     + cell("before_change_toward", "toward the new lane") + ", "
+                     + cell("before_change_against", "toward the old one"))
     return [f"Share of frames whose v_y jumps at least {entry['threshold_m_s']:g} m/s from the "
             f"0.8 s before (what a window's last step shows), simulated against real "
             f"(bootstrap over the real vehicles): {'; '.join(cells)}.", ""]

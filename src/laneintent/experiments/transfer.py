@@ -268,7 +268,7 @@ def table_lateral_motion(table: pa.Table, interim_lanes: frozenset[int],
 _EMPTY_LATERAL = {"away": np.zeros(0), "near": np.zeros(0),
                   "lag_sums": np.zeros((0, len(AUTOCORRELATION_LAGS_S), 6)),
                   "jump_away": np.zeros(0), "jump_near": np.zeros(0),
-                  "jump_counts": np.zeros((0, 4), dtype=np.int64)}
+                  "jump_counts": np.zeros((0, 7), dtype=np.int64)}
 """:func:`vehicle_lateral_motion`'s result for no recordings."""
 
 

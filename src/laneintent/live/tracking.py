@@ -18,7 +18,9 @@ loop sees one step at a time; :class:`LiveTracks` does the same per step:
   offline run (which draws one matrix for all tracks of a finished recording), so the noise is
   the same process with other draws, not the same numbers. The lateral glitches
   (``noise_glitch_m``) are a second such sum over their own ring of sparse impulses
-  (:func:`laneintent.data.noise.glitch_impulses`);
+  (:func:`laneintent.data.noise.glitch_impulses`), each drawn at the rate of the row its bump
+  begins at, which with ``noise_glitch_rate_per_m_s`` follows the vehicle's true lateral
+  speed against its previous row, as offline;
 * :func:`laneintent.data.sources.sim_fcd.written_positions` rounds the positions and reads the
   lane ids exactly as the offline conversion does, and the written feet become SI values as
   :func:`laneintent.data.sources.ngsim_units.to_si` makes them when the text file is read back
@@ -34,7 +36,7 @@ import pyarrow as pa
 
 from laneintent.config import SimConfig
 from laneintent.data.noise import amplitude_factor, glitch_impulses, noise_kernel
-from laneintent.data.schema import FEET
+from laneintent.data.schema import FEET, FRAME_PERIOD_S
 from laneintent.data.sites import SiteGeometry
 from laneintent.data.sources.ngsim_units import to_si
 from laneintent.data.sources.sim_fcd import (
@@ -117,6 +119,7 @@ class CausalTrackingNoise:
         self.span = len(self.kernel)
         self.glitch_std = axis_stds(config)[0]["glitch_std"]
         self.glitch_rate_hz = shape["glitch_rate_hz"]
+        self.glitch_rate_per_m_s = shape["glitch_rate_per_m_s"]
         self.glitch_kernel = noise_kernel(shape["glitch_correlation_s"])
         self._white = np.zeros((0, 2, self.span))
         self._impulses = np.zeros((0, 1, len(self.glitch_kernel)))
@@ -137,19 +140,31 @@ class CausalTrackingNoise:
         self._rows = np.concatenate([self._rows, np.zeros(new - old, dtype=np.int64)])
         self._started = np.concatenate([self._started, np.zeros(new - old, dtype=bool)])
 
-    def next_rows(self, vehicle: np.ndarray) -> np.ndarray:
+    def next_rows(self, vehicle: np.ndarray, lateral_speed: np.ndarray | None = None
+                  ) -> np.ndarray:
         """Noise ``(n, 2)`` (lateral, longitudinal; m) of the next row of each vehicle ``(n,)``.
 
-        ``vehicle``: distinct integer ids, in the order the draws are assigned.
+        ``vehicle``: distinct integer ids, in the order the draws are assigned;
+        ``lateral_speed``: each one's true |lateral speed| at this row (m/s, ``(n,)``;
+        :func:`laneintent.data.sources.sim_fcd.true_lateral_speed`), needed when glitches
+        follow it (``noise_glitch_rate_per_m_s``).
         """
         n = len(vehicle)
         if n == 0:
             return np.zeros((0, 2))
+        rate: float | np.ndarray = self.glitch_rate_hz
+        if self.glitch_std > 0 and self.glitch_rate_per_m_s > 0:
+            if lateral_speed is None or len(lateral_speed) != n:
+                raise ValueError("noise_glitch_rate_per_m_s > 0 needs each vehicle's lateral "
+                                 "speed")
+            rate = (self.glitch_rate_hz
+                    + self.glitch_rate_per_m_s * np.abs(np.asarray(lateral_speed, dtype=float)))
         vehicle = self._slots(np.asarray(vehicle, dtype=np.int64))
         self._grow(len(self._slots))
         span = self.span
         smooth = bool(np.any(self.std > 0))
-        new = vehicle[~self._started[vehicle]]
+        started_before = self._started[vehicle]
+        new = vehicle[~started_before]
         if len(new) and smooth:
             self._factor[new] = amplitude_factor(self.amplitude_spread,
                                                  self.rng.standard_normal((len(new), 2)),
@@ -167,11 +182,18 @@ class CausalTrackingNoise:
             noise = noise + self.jitter_std * self.rng.standard_normal((n, 2))
         if self.glitch_std > 0:
             span = self._impulses.shape[-1]
+            # A glitch's rate is that of the row its bump begins at: the first row for the
+            # bumps drawn ahead, this row for the one drawn with it (as offline).
+            rates = np.broadcast_to(np.asarray(rate, dtype=float), (n,))
             if len(new):
+                first = np.flatnonzero(~started_before)
                 self._impulses[new, :, : span - 1] = glitch_impulses(
-                    (len(new), 1, span - 1), self.glitch_rate_hz, self.rng)
+                    (len(new), 1, span - 1), np.broadcast_to(
+                        rates[first][:, None, None], (len(new), 1, span - 1)),
+                    self.rng, base_rate_hz=self.glitch_rate_hz)
             glitches = _push_and_sum(self._impulses, vehicle, row,
-                                     glitch_impulses((n, 1), self.glitch_rate_hz, self.rng),
+                                     glitch_impulses((n, 1), rates[:, None], self.rng,
+                                                     base_rate_hz=self.glitch_rate_hz),
                                      self.glitch_kernel)
             noise[:, 0] += self.glitch_std * glitches[:, 0]
         self._rows[vehicle] = row + 1
@@ -207,6 +229,7 @@ class LiveTracks:
         self.config = config
         self.noise = CausalTrackingNoise(config, np.random.default_rng(noise_seed))
         self._ids: dict[str, int] = {}
+        self._last_true_x = np.full(0, np.nan)  # per id - 1: the previous row's true Local_X
 
     @property
     def n_vehicles(self) -> int:
@@ -226,7 +249,7 @@ class LiveTracks:
         true_x = -np.asarray(scene.y, dtype=float)[order]
         true_y = np.asarray(scene.x, dtype=float)[order]
         if self.config.tracking_noise:
-            noise = self.noise.next_rows(vehicle)
+            noise = self.noise.next_rows(vehicle, self._lateral_speed(vehicle, true_x))
             tracked_x, tracked_y = true_x + noise[:, 0], true_y + noise[:, 1]
         else:
             tracked_x, tracked_y = true_x, true_y
@@ -249,6 +272,19 @@ class LiveTracks:
             true_x=true_x,
             true_y=true_y,
         )
+
+
+    def _lateral_speed(self, vehicle: np.ndarray, true_x: np.ndarray) -> np.ndarray:
+        """Each vehicle's true |lateral speed| (m/s) against its previous row, 0 on its first
+        (:func:`laneintent.data.sources.sim_fcd.true_lateral_speed`); remembers this row."""
+        if len(self._last_true_x) < len(self._ids):
+            grown = np.full(max(len(self._ids), 2 * len(self._last_true_x)), np.nan)
+            grown[: len(self._last_true_x)] = self._last_true_x
+            self._last_true_x = grown
+        previous = self._last_true_x[vehicle - 1]
+        speed = np.where(np.isnan(previous), 0.0, np.abs(true_x - previous) / FRAME_PERIOD_S)
+        self._last_true_x[vehicle - 1] = true_x
+        return speed
 
 
 def rows_from_table(table: pa.Table) -> list[StepRows]:

@@ -34,7 +34,7 @@ import pandas as pd
 
 from laneintent.config import SimConfig
 from laneintent.data.noise import track_starts, tracking_noise
-from laneintent.data.schema import FEET, plausible_ranges
+from laneintent.data.schema import FEET, FRAME_PERIOD_S, plausible_ranges
 from laneintent.data.sites import SiteGeometry
 from laneintent.data.sources.sumo_network import VEHICLE_CLASSES, vtype_id
 from laneintent.errors import ConfigError, LaneintentError
@@ -184,8 +184,7 @@ def check_noisy_lateral(written_x: np.ndarray, true_x: np.ndarray, vehicle: np.n
         f"noise_amplitude_spread = {config.noise_amplitude_spread:g} (factor at most "
         f"noise_amplitude_max = {config.noise_amplitude_max:g}), noise_jitter_m = "
         f"{config.noise_jitter_m:g} and noise_glitch_m = {config.noise_glitch_m:g}: the tracking "
-        "noise "
-        f"moves vehicle {vehicle[row]} at frame {frame[row]} from Local_X "
+        f"noise moves vehicle {vehicle[row]} at frame {frame[row]} from Local_X "
         f"{true_x[row]:.2f} m to {written_x[row]:.2f} m, outside the {low:.2f} to {high:.2f} m "
         f"the road allows ({len(outside)} rows in all); lower one of them")
 
@@ -217,7 +216,8 @@ def noise_shape(config: SimConfig) -> dict[str, float]:
             "amplitude_spread": config.noise_amplitude_spread,
             "amplitude_max": config.noise_amplitude_max,
             "glitch_correlation_s": config.noise_glitch_correlation_s,
-            "glitch_rate_hz": config.noise_glitch_rate_hz}
+            "glitch_rate_hz": config.noise_glitch_rate_hz,
+            "glitch_rate_per_m_s": config.noise_glitch_rate_per_m_s}
 
 
 def axis_stds(config: SimConfig) -> tuple[dict[str, float], dict[str, float]]:
@@ -243,9 +243,23 @@ def _tracked_positions(local_x: np.ndarray, local_y: np.ndarray, track_start: np
         rng = np.random.default_rng(noise_seed)
         shape = noise_shape(config)
         lateral, longitudinal = axis_stds(config)
-        local_x = local_x + tracking_noise(track_start, n, rng=rng, **lateral, **shape)
+        speed = true_lateral_speed(true_x, track_start) if config.noise_glitch_m > 0 else None
+        local_x = local_x + tracking_noise(track_start, n, rng=rng, lateral_speed=speed,
+                                           **lateral, **shape)
         local_y = local_y + tracking_noise(track_start, n, rng=rng, **longitudinal, **shape)
     return written_positions(local_x, local_y, true_x, true_y, geometry, config)
+
+
+def true_lateral_speed(true_x: np.ndarray, track_start: np.ndarray) -> np.ndarray:
+    """``(N,)`` |lateral speed| (m/s) of each row from the true positions ``true_x`` (m, rows
+    sorted by vehicle and frame, one row per frame): the backward difference over one frame;
+    0 on a track's first row, which has no earlier position (as in the live loop, which
+    cannot look ahead: :class:`laneintent.live.tracking.LiveTracks`)."""
+    speed = np.zeros(len(true_x))
+    if len(true_x) > 1:
+        speed[1:] = np.abs(np.diff(true_x)) / FRAME_PERIOD_S
+    speed[np.asarray(track_start, dtype=np.int64)] = 0.0
+    return speed
 
 
 def written_positions(local_x: np.ndarray, local_y: np.ndarray, true_x: np.ndarray,
