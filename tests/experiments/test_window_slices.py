@@ -54,6 +54,15 @@ def test_window_slices_by_class_ttlc_and_jump() -> None:
     assert slices["LK |jump| >=0.5"].tolist() == [False, False, False, False, True, False]
     assert slices["LK |jump| 0-0.2"].tolist() == [False, False, False, False, False, True]
     assert not any(name.startswith("LK ttlc") for name in slices)
+    # The top bin by side: +0.6 is toward the right, the LCR window's new lane.
+    assert slices["LCR jump toward >=0.5"].tolist() == [False, False, True, False, False, False]
+    assert slices["LCR jump back >=0.5"].sum() == 0
+    left = window_slices(np.array([LCL, LCL, LCR]), np.array([1.0, 1.0, 1.0]),
+                         np.array([-0.7, 0.9, -0.5]))
+    assert left["LCL jump toward >=0.5"].tolist() == [True, False, False]
+    assert left["LCL jump back >=0.5"].tolist() == [False, True, False]
+    assert left["LCR jump back >=0.5"].tolist() == [False, False, True]
+    assert not any(name.startswith("LK jump") for name in left)
     # each class's jump slices partition it
     for name in ("LCL", "LK", "LCR"):
         parts = sum(slices[f"{name} |jump| {b}"].astype(int) for b in ("0-0.2", "0.2-0.5", ">=0.5"))

@@ -22,7 +22,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from laneintent.data.labels import CLASS_NAMES, LK
+from laneintent.data.labels import CLASS_NAMES, LCL, LCR, LK
 from laneintent.data.schema import FEATURE_NAMES
 from laneintent.experiments.claims.stats import LEVEL, t_interval
 
@@ -54,12 +54,18 @@ def _bin_label(low: float, high: float | None) -> str:
     return f"{low:g}-{high:g}" if high is not None else f">={low:g}"
 
 
+SIDE_OF_CLASS = {LCL: -1.0, LCR: 1.0}
+"""The sign of a lateral motion toward the new lane (``local_x`` grows to the right)."""
+
+
 def window_slices(labels: np.ndarray, ttlc: np.ndarray, jump: np.ndarray,
                   ttlc_edges: Sequence[float] = TTLC_EDGES_S,
                   jump_edges: Sequence[float] = JUMP_EDGES_M_S) -> dict[str, np.ndarray]:
     """Named boolean masks ``(N,)`` over the windows: per class ``"<class>"``, per class and
     |jump| bin ``"<class> |jump| <low>-<high>"`` (the last bin open above), and for the two
-    lane-change classes per TTLC bin ``"<class> ttlc <low>-<high>"`` (the last bin closed).
+    lane-change classes per TTLC bin ``"<class> ttlc <low>-<high>"`` (the last bin closed) and
+    the windows of the top |jump| bin split by the jump's side: ``"<class> jump toward
+    >=<low>"`` (toward the new lane) and ``"<class> jump back >=<low>"``.
     """
     size = np.abs(jump)
     slices: dict[str, np.ndarray] = {}
@@ -74,6 +80,11 @@ def window_slices(labels: np.ndarray, ttlc: np.ndarray, jump: np.ndarray,
             high = jump_edges[i + 1] if i + 1 < len(jump_edges) else None
             within = size >= low if high is None else (size >= low) & (size < high)
             slices[f"{name} |jump| {_bin_label(low, high)}"] = of_class & within
+        if code != LK:
+            toward = SIDE_OF_CLASS[code] * jump
+            top = jump_edges[-1]
+            slices[f"{name} jump toward >={top:g}"] = of_class & (toward >= top)
+            slices[f"{name} jump back >={top:g}"] = of_class & (toward <= -top)
     return slices
 
 
