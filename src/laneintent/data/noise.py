@@ -71,13 +71,9 @@ def tracking_noise(track_start: np.ndarray, n_rows: int, std: float,
     if glitch_std > 0:
         kernel = noise_kernel(glitch_correlation_s)
         half = len(kernel) // 2
-        rate: float | np.ndarray = glitch_rate_hz
-        if glitch_rate_per_m_s > 0:
-            if lateral_speed is None or len(lateral_speed) != n_rows:
-                raise ValueError("glitch_rate_per_m_s > 0 needs the lateral speed of every row")
-            rate = glitch_rate_hz + glitch_rate_per_m_s * _bump_start_rows(
-                np.abs(np.asarray(lateral_speed, dtype=np.float64)), track_start, lengths,
-                width + 2 * half, 2 * half)
+        rate = glitch_rates(glitch_rate_hz, glitch_rate_per_m_s, lateral_speed, n_rows)
+        if np.ndim(rate):
+            rate = _bump_start_rows(rate, track_start, lengths, width + 2 * half, 2 * half)
         impulses = glitch_impulses((len(lengths), width + 2 * half), rate, rng,
                                    base_rate_hz=glitch_rate_hz)
         padded += glitch_std * fftconvolve(impulses, kernel[None, :], mode="valid", axes=1)
@@ -104,6 +100,17 @@ def glitch_impulses(shape: tuple[int, ...], rate_hz: float | np.ndarray,
         raise ValueError("glitch rates must not be negative")
     size = rng.standard_normal(shape)
     return np.where(rng.random(shape) < share, size / np.sqrt(base * FRAME_PERIOD_S), 0.0)
+
+
+def glitch_rates(rate_hz: float, rate_per_m_s: float, lateral_speed: np.ndarray | None,
+                 n: int) -> float | np.ndarray:
+    """Glitches per second: ``rate_hz``, or with ``rate_per_m_s > 0`` per row ``rate_hz +
+    rate_per_m_s * |lateral_speed|`` (``(n,)``, m/s; required then)."""
+    if rate_per_m_s <= 0:
+        return rate_hz
+    if lateral_speed is None or len(lateral_speed) != n:
+        raise ValueError("glitch_rate_per_m_s > 0 needs the lateral speed of every row")
+    return rate_hz + rate_per_m_s * np.abs(np.asarray(lateral_speed, dtype=np.float64))
 
 
 def _bump_start_rows(values: np.ndarray, track_start: np.ndarray, lengths: np.ndarray,

@@ -35,7 +35,7 @@ import numpy as np
 import pyarrow as pa
 
 from laneintent.config import SimConfig
-from laneintent.data.noise import amplitude_factor, glitch_impulses, noise_kernel
+from laneintent.data.noise import amplitude_factor, glitch_impulses, glitch_rates, noise_kernel
 from laneintent.data.schema import FEET, FRAME_PERIOD_S
 from laneintent.data.sites import SiteGeometry
 from laneintent.data.sources.ngsim_units import to_si
@@ -120,6 +120,8 @@ class CausalTrackingNoise:
         self.glitch_std = axis_stds(config)[0]["glitch_std"]
         self.glitch_rate_hz = shape["glitch_rate_hz"]
         self.glitch_rate_per_m_s = shape["glitch_rate_per_m_s"]
+        self.follows_lateral_speed = self.glitch_std > 0 and self.glitch_rate_per_m_s > 0
+        """Whether :meth:`next_rows` needs each vehicle's lateral speed."""
         self.glitch_kernel = noise_kernel(shape["glitch_correlation_s"])
         self._white = np.zeros((0, 2, self.span))
         self._impulses = np.zeros((0, 1, len(self.glitch_kernel)))
@@ -152,13 +154,8 @@ class CausalTrackingNoise:
         n = len(vehicle)
         if n == 0:
             return np.zeros((0, 2))
-        rate: float | np.ndarray = self.glitch_rate_hz
-        if self.glitch_std > 0 and self.glitch_rate_per_m_s > 0:
-            if lateral_speed is None or len(lateral_speed) != n:
-                raise ValueError("noise_glitch_rate_per_m_s > 0 needs each vehicle's lateral "
-                                 "speed")
-            rate = (self.glitch_rate_hz
-                    + self.glitch_rate_per_m_s * np.abs(np.asarray(lateral_speed, dtype=float)))
+        rate = (glitch_rates(self.glitch_rate_hz, self.glitch_rate_per_m_s, lateral_speed, n)
+                if self.follows_lateral_speed else self.glitch_rate_hz)
         vehicle = self._slots(np.asarray(vehicle, dtype=np.int64))
         self._grow(len(self._slots))
         span = self.span
@@ -249,7 +246,9 @@ class LiveTracks:
         true_x = -np.asarray(scene.y, dtype=float)[order]
         true_y = np.asarray(scene.x, dtype=float)[order]
         if self.config.tracking_noise:
-            noise = self.noise.next_rows(vehicle, self._lateral_speed(vehicle, true_x))
+            speed = (self._lateral_speed(vehicle, true_x)
+                     if self.noise.follows_lateral_speed else None)
+            noise = self.noise.next_rows(vehicle, speed)
             tracked_x, tracked_y = true_x + noise[:, 0], true_y + noise[:, 1]
         else:
             tracked_x, tracked_y = true_x, true_y
@@ -272,7 +271,6 @@ class LiveTracks:
             true_x=true_x,
             true_y=true_y,
         )
-
 
     def _lateral_speed(self, vehicle: np.ndarray, true_x: np.ndarray) -> np.ndarray:
         """Each vehicle's true |lateral speed| (m/s) against its previous row, 0 on its first

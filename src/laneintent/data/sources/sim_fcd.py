@@ -243,7 +243,8 @@ def _tracked_positions(local_x: np.ndarray, local_y: np.ndarray, track_start: np
         rng = np.random.default_rng(noise_seed)
         shape = noise_shape(config)
         lateral, longitudinal = axis_stds(config)
-        speed = true_lateral_speed(true_x, track_start) if config.noise_glitch_m > 0 else None
+        follows = config.noise_glitch_m > 0 and config.noise_glitch_rate_per_m_s > 0
+        speed = true_lateral_speed(true_x, track_start) if follows else None
         local_x = local_x + tracking_noise(track_start, n, rng=rng, lateral_speed=speed,
                                            **lateral, **shape)
         local_y = local_y + tracking_noise(track_start, n, rng=rng, **longitudinal, **shape)
