@@ -60,6 +60,8 @@ stages:
       - download.sim.noise_glitch_correlation_s
       - download.sim.noise_glitch_rate_hz
       - download.sim.noise_glitch_rate_per_m_s
+      - download.sim.noise_lateral_step_m
+      - download.sim.noise_lateral_step_speed_m_s
       - download.sim.noise_moves_lanes
       - download.portal.base_url
       - download.portal.dataset
@@ -546,6 +548,8 @@ stages:
       - download.sim.noise_glitch_correlation_s
       - download.sim.noise_glitch_rate_hz
       - download.sim.noise_glitch_rate_per_m_s
+      - download.sim.noise_lateral_step_m
+      - download.sim.noise_lateral_step_speed_m_s
       - download.sim.noise_moves_lanes
       - download.portal.base_url
       - download.portal.dataset

@@ -105,6 +105,15 @@ download:
     # [0.012, 0.045] and LCR recall 0.748 -> 0.681 (metrics/seed_spread_glitch_speed.json): the
     # real jumps before a change point toward the new lane, glitches either way (README).
     noise_glitch_rate_per_m_s: 0.0
+    # A tracker whose lateral position moves in steps (holds until the vehicle is this far from
+    # it, then catches up at noise_lateral_step_speed_m_s; laneintent.data.noise.stepwise_track):
+    # off. 0.15 m at 1 m/s puts the jumps where the real track has them, toward the new lane
+    # before a crossing (frames jumping >= 0.5 m/s toward / back 0.15 / 0.07, real 0.21 / 0.05;
+    # metrics/fidelity_probe_lateral_step.json), but over seeds 0-4 lowers real LCR recall by
+    # 0.037 (metrics/seed_spread_lateral_step.json), with noise_correlation_s 0.8 (lane keepers'
+    # |v_y| back at the real one) by 0.039 (seed_spread_lateral_step_08s.json; README).
+    noise_lateral_step_m: 0.0
+    noise_lateral_step_speed_m_s: 1.0
     noise_moves_lanes: false  # lane ids from the true position (true: off the noisy one, +~17 % fake changes)
   portal:
     base_url: https://data.transportation.gov

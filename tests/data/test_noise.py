@@ -11,6 +11,8 @@ from laneintent.data.noise import (
     amplitude_power,
     glitch_impulses,
     noise_kernel,
+    stepwise_track,
+    stepwise_update,
     track_starts,
     tracking_noise,
 )
@@ -186,6 +188,34 @@ def test_glitches_follow_the_lateral_speed_where_their_bump_begins() -> None:
     with pytest.raises(ValueError, match="lateral speed"):
         tracking_noise(starts, 2 * n_tracks * length, 0.0, np.random.default_rng(2),
                        glitch_std=0.05, glitch_rate_per_m_s=1.0)
+
+
+def test_stepwise_track_holds_then_catches_up_at_its_speed() -> None:
+    # Track 1 moves right 0.06 m a frame; the tracker holds until the vehicle is 0.15 m away
+    # (frame 3: 0.18), moves 0.15 m a frame (1.5 m/s) toward it, lands on it once within a
+    # step (frame 4: 0.24) and holds again until frame 7 (0.42, 0.18 away). Track 2 stays
+    # within 0.15 m of where it began and is never moved; track 3 steps back to the left.
+    first = np.arange(9) * 0.06
+    second = np.array([1.0, 1.1, 0.9, 1.14])
+    third = np.array([5.0, 4.8, 4.8, 4.8])
+    out = stepwise_track(np.concatenate([first, second, third]), np.array([0, 9, 13]),
+                         0.15, 1.5)
+    np.testing.assert_allclose(out[:9], [0, 0, 0, 0.15, 0.24, 0.24, 0.24, 0.39, 0.48])
+    np.testing.assert_allclose(out[9:13], [1.0] * 4)
+    np.testing.assert_allclose(out[13:], [5.0, 4.85, 4.8, 4.8])
+    assert stepwise_track(np.zeros(0), np.zeros(0, dtype=np.int64), 0.15, 1.0).shape == (0,)
+
+
+def test_stepwise_update_is_one_frame_of_the_track() -> None:
+    rng = np.random.default_rng(3)
+    positions = np.cumsum(rng.normal(0.0, 0.04, (50, 30)), axis=1)
+    whole = stepwise_track(positions.ravel(), np.arange(50) * 30, 0.1, 0.8).reshape(50, 30)
+    held, moving = positions[:, 0].copy(), np.zeros(50, dtype=bool)
+    for column in range(30):
+        held, moving = stepwise_update(held, moving, positions[:, column], 0.1, 0.8)
+        np.testing.assert_array_equal(held, whole[:, column])
+    # Never further from the vehicle than a step plus a frame of catching up behind it.
+    assert np.abs(whole - positions).max() < 0.1 + 0.08 + 4 * 0.04
 
 
 def test_track_starts_marks_the_first_row_of_each_run() -> None:

@@ -217,6 +217,40 @@ def test_rows_without_noise_equal_the_offline_conversion() -> None:
     assert live.v_class.tolist() == [2, 2, 3]
 
 
+def test_stepwise_lateral_tracker_moves_as_offline() -> None:
+    # Only the stepwise tracker (no noise): three vehicles drift sideways at 0.3, 0.7 and
+    # -1.2 m/s over 30 frames, the third entering at frame 11; the live rows' Local_X equal the
+    # offline conversion's. The tracker (1 m/s) keeps within a step and a frame of the two
+    # slower ones and falls behind the faster one (0.12 m a frame).
+    config = dataclasses.replace(SIM, noise_lateral_m=0.0, noise_longitudinal_m=0.0,
+                                 noise_lateral_step_m=0.15, noise_lateral_step_speed_m_s=1.0)
+    lane2 = -(GEOMETRY.lane(2).left + GEOMETRY.lane(2).right) / 2
+    tracks, live, records = LiveTracks(GEOMETRY, config, noise_seed=0), [], []
+    for frame in range(1, 31):
+        t = (frame - 1) * 0.1
+        names = ["a", "b"] + (["c"] if frame > 10 else [])
+        y = [lane2 - 0.3 * t, lane2 - 0.7 * t] + ([lane2 + 1.2 * (t - 1.0)] if frame > 10
+                                                  else [])
+        x = [100.0 + 12 * t, 200.0 + 12 * t] + ([50.0 + 12 * t] if frame > 10 else [])
+        rows = tracks.observe(frame, _scene(names, x, y))
+        live.append(rows)
+        records += [{"timestep_time": 60.0 + t, "vehicle_id": n, "vehicle_x": xi,
+                     "vehicle_y": yi, "vehicle_speed": 12.0, "vehicle_acceleration": 0.0,
+                     "vehicle_type": vtype_id(2, 0)}
+                    for n, xi, yi in zip(names, x, y, strict=True)]
+    offline = fcd_to_ngsim(pd.DataFrame(records), GEOMETRY, config, warmup_s=60.0,
+                           noise_seed=0, start_ms=0, origin_ft=(0.0, 0.0))
+    offline = offline.sort_values(["Frame_ID", "Vehicle_ID"])
+    live_x = np.concatenate([rows.local_x for rows in live])
+    np.testing.assert_array_equal(live_x, offline["Local_X"].to_numpy() * FEET)
+    lag = np.abs(live_x - np.concatenate([rows.true_x for rows in live]))
+    vehicle = np.concatenate([rows.vehicle_id for rows in live])
+    assert 0.1 < lag[vehicle != 3].max() < 0.15 + 0.1
+    # 0.12 m a frame against 0.1: still held a frame after it enters (0.12 behind), then
+    # 0.02 m more per frame.
+    assert lag[vehicle == 3].max() == pytest.approx(0.12 + 18 * 0.02, abs=1e-3)
+
+
 @pytest.mark.slow
 def test_sumo_scene_ring_windows_equal_preprocess_windows(tiny_scene) -> None:
     """The tiny scene as the live loop records it: ring-buffer windows at every frame equal the

@@ -61,6 +61,9 @@ class SimConfig:
     deviation of sparse lateral tracking glitches (``noise_glitch_rate_hz`` per second on
     average, each a Gaussian bump of correlation time ``noise_glitch_correlation_s``; plus
     ``noise_glitch_rate_per_m_s`` per second for each m/s of the vehicle's true lateral speed);
+    ``noise_lateral_step_m`` = a tracker whose lateral position holds until the vehicle is that
+    far from it and then catches up at ``noise_lateral_step_speed_m_s``
+    (:func:`laneintent.data.noise.stepwise_track`; 0: off), before the noise is added;
     ``noise_moves_lanes``: read
     lane ids off the noisy position (tracker drift near a border becomes a lane change) instead
     of the true one.
@@ -112,6 +115,8 @@ class SimConfig:
     noise_glitch_correlation_s: float = field(default=0.2, metadata=limits(gt=0, max=5))
     noise_glitch_rate_hz: float = field(default=0.4, metadata=limits(gt=0, max=10))
     noise_glitch_rate_per_m_s: float = field(default=0.0, metadata=limits(min=0, max=50))
+    noise_lateral_step_m: float = field(default=0.0, metadata=limits(min=0, max=1))
+    noise_lateral_step_speed_m_s: float = field(default=1.0, metadata=limits(gt=0, max=20))
     noise_moves_lanes: bool = False
 
     def __post_init__(self) -> None:

@@ -7,7 +7,9 @@ gives ~1.4 m/s at 10 Hz). Real NGSIM tracks also *glitch*: now and then the box 
 decimetre or two for a fraction of a second and comes back, which a lateral velocity
 differentiated from the track shows as a short spike (the real sample's |v_y| decorrelates
 within 0.3 s and has a heavy tail where a smooth error alone keeps it correlated for a second).
-:func:`tracking_noise` draws all three, per track.
+:func:`tracking_noise` draws all three, per track. :func:`stepwise_track` is a fourth kind,
+off by default: a tracker whose lateral estimate moves in steps (measured against the real
+sample, README "Stepwise lateral tracker").
 """
 
 from __future__ import annotations
@@ -164,3 +166,43 @@ def track_starts(track: np.ndarray) -> np.ndarray:
     if len(track) == 0:
         return np.zeros(0, dtype=np.int64)
     return np.flatnonzero(np.r_[True, track[1:] != track[:-1]])
+
+
+def stepwise_track(position: np.ndarray, track_start: np.ndarray, step_m: float,
+                   speed_m_s: float) -> np.ndarray:
+    """A tracker's lateral estimate that moves in steps, shape ``(n_rows,)`` (m).
+
+    ``position``: the true positions ``(n_rows,)``, rows sorted by track then frame, tracks
+    starting at ``track_start``. Per track the estimate starts at the first position and holds
+    until the vehicle is ``step_m`` or more from it; it then moves toward the vehicle at
+    ``speed_m_s`` until it reaches it, and holds again (:func:`stepwise_update`, one frame at a
+    time, as the live loop applies it). A lane change thus shows as bursts of lateral velocity
+    toward the new lane, the real track's pattern before a crossing
+    (``fidelity.json`` ``vehicle_lateral.jump_share``), where a symmetric error jumps either way.
+    """
+    n = len(position)
+    if n == 0:
+        return np.zeros(0)
+    lengths = np.diff(np.append(track_start, n))
+    width = int(lengths.max())
+    offset = np.minimum(np.arange(width)[None, :], (lengths - 1)[:, None])
+    padded = np.asarray(position, dtype=np.float64)[track_start[:, None] + offset]
+    out = np.empty_like(padded)
+    held = padded[:, 0].copy()
+    moving = np.zeros(len(lengths), dtype=bool)
+    for column in range(width):
+        held, moving = stepwise_update(held, moving, padded[:, column], step_m, speed_m_s)
+        out[:, column] = held
+    return out[np.arange(width)[None, :] < lengths[:, None]]
+
+
+def stepwise_update(held: np.ndarray, moving: np.ndarray, position: np.ndarray, step_m: float,
+                    speed_m_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """One frame of :func:`stepwise_track` for ``(n,)`` tracks: the new estimates and whether
+    each is still catching up, from the previous ones and this frame's true positions."""
+    gap = position - held
+    frame_step = speed_m_s * FRAME_PERIOD_S
+    moving = moving | (np.abs(gap) >= step_m)
+    arrives = moving & (np.abs(gap) <= frame_step)
+    held = np.where(arrives, position, np.where(moving, held + frame_step * np.sign(gap), held))
+    return held, moving & ~arrives

@@ -20,7 +20,9 @@ loop sees one step at a time; :class:`LiveTracks` does the same per step:
   (``noise_glitch_m``) are a second such sum over their own ring of sparse impulses
   (:func:`laneintent.data.noise.glitch_impulses`), each drawn at the rate of the row its bump
   begins at, which with ``noise_glitch_rate_per_m_s`` follows the vehicle's true lateral
-  speed against its previous row, as offline;
+  speed against its previous row, as offline; a stepwise lateral tracker
+  (``noise_lateral_step_m``) keeps each vehicle's estimate and whether it is catching up, and
+  moves it one frame at a time (:func:`laneintent.data.noise.stepwise_update`), as offline;
 * :func:`laneintent.data.sources.sim_fcd.written_positions` rounds the positions and reads the
   lane ids exactly as the offline conversion does, and the written feet become SI values as
   :func:`laneintent.data.sources.ngsim_units.to_si` makes them when the text file is read back
@@ -35,7 +37,13 @@ import numpy as np
 import pyarrow as pa
 
 from laneintent.config import SimConfig
-from laneintent.data.noise import amplitude_factor, glitch_impulses, glitch_rates, noise_kernel
+from laneintent.data.noise import (
+    amplitude_factor,
+    glitch_impulses,
+    glitch_rates,
+    noise_kernel,
+    stepwise_update,
+)
 from laneintent.data.schema import FEET, FRAME_PERIOD_S
 from laneintent.data.sites import SiteGeometry
 from laneintent.data.sources.ngsim_units import to_si
@@ -227,6 +235,8 @@ class LiveTracks:
         self.noise = CausalTrackingNoise(config, np.random.default_rng(noise_seed))
         self._ids: dict[str, int] = {}
         self._last_true_x = np.full(0, np.nan)  # per id - 1: the previous row's true Local_X
+        self._stepped_x = np.full(0, np.nan)  # per id - 1: the stepwise tracker's estimate
+        self._catching_up = np.zeros(0, dtype=bool)
 
     @property
     def n_vehicles(self) -> int:
@@ -249,7 +259,9 @@ class LiveTracks:
             speed = (self._lateral_speed(vehicle, true_x)
                      if self.noise.follows_lateral_speed else None)
             noise = self.noise.next_rows(vehicle, speed)
-            tracked_x, tracked_y = true_x + noise[:, 0], true_y + noise[:, 1]
+            stepped_x = (self._stepwise_x(vehicle, true_x)
+                         if self.config.noise_lateral_step_m > 0 else true_x)
+            tracked_x, tracked_y = stepped_x + noise[:, 0], true_y + noise[:, 1]
         else:
             tracked_x, tracked_y = true_x, true_y
         x_ft, y_ft, lane = written_positions(tracked_x, tracked_y, true_x, true_y,
@@ -271,6 +283,24 @@ class LiveTracks:
             true_x=true_x,
             true_y=true_y,
         )
+
+    def _stepwise_x(self, vehicle: np.ndarray, true_x: np.ndarray) -> np.ndarray:
+        """Each vehicle's stepwise-tracked Local_X (m, ``(n,)``) at this row, its true one on
+        its first (:func:`laneintent.data.noise.stepwise_track`); remembers the state."""
+        if len(self._stepped_x) < len(self._ids):
+            size = max(len(self._ids), 2 * len(self._stepped_x))
+            self._stepped_x = np.concatenate(
+                [self._stepped_x, np.full(size - len(self._stepped_x), np.nan)])
+            self._catching_up = np.concatenate(
+                [self._catching_up, np.zeros(size - len(self._catching_up), dtype=bool)])
+        index = vehicle - 1
+        previous = self._stepped_x[index]
+        held, moving = stepwise_update(np.where(np.isnan(previous), true_x, previous),
+                                       self._catching_up[index], true_x,
+                                       self.config.noise_lateral_step_m,
+                                       self.config.noise_lateral_step_speed_m_s)
+        self._stepped_x[index], self._catching_up[index] = held, moving
+        return held
 
     def _lateral_speed(self, vehicle: np.ndarray, true_x: np.ndarray) -> np.ndarray:
         """Each vehicle's true |lateral speed| (m/s) against its previous row, 0 on its first

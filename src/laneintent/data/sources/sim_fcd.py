@@ -10,10 +10,11 @@ Floating-car data (front-bumper centre positions) of the recorded section become
   ``noise_longitudinal_m``, autocorrelation ``exp(-lag**2 / (2 noise_correlation_s**2))``), the
   slow wander of a video tracker's box, plus optional frame-to-frame jitter
   (``noise_jitter_m``) and sparse lateral glitches (``noise_glitch_m``: short bumps, the box
-  jumping for a fraction of a second). The smooth part has a finite derivative (standard deviation
-  ``std / noise_correlation_s``), so a lateral velocity differentiated from the noisy track
-  stays as small as NGSIM's; white jitter would turn 0.1 m into ~1.4 m/s
-  (:func:`laneintent.data.noise.tracking_noise`).
+  jumping for a fraction of a second); optionally the lateral position moves in steps before
+  any of it (``noise_lateral_step_m``, :func:`laneintent.data.noise.stepwise_track`). The
+  smooth part has a finite derivative (standard deviation ``std / noise_correlation_s``), so a
+  lateral velocity differentiated from the noisy track stays as small as NGSIM's; white jitter
+  would turn 0.1 m into ~1.4 m/s (:func:`laneintent.data.noise.tracking_noise`).
 * ``Lane_ID`` is read off the vehicle's true front-centre position (before the tracking noise)
   against the geometry's lane borders, among the lanes that exist at that ``Local_Y`` (ramps
   and the auxiliary lane by their longitudinal spans; a position where no lane exists goes to
@@ -33,7 +34,7 @@ import numpy as np
 import pandas as pd
 
 from laneintent.config import SimConfig
-from laneintent.data.noise import track_starts, tracking_noise
+from laneintent.data.noise import stepwise_track, track_starts, tracking_noise
 from laneintent.data.schema import FEET, FRAME_PERIOD_S, plausible_ranges
 from laneintent.data.sites import SiteGeometry
 from laneintent.data.sources.sumo_network import VEHICLE_CLASSES, vtype_id
@@ -245,6 +246,9 @@ def _tracked_positions(local_x: np.ndarray, local_y: np.ndarray, track_start: np
         lateral, longitudinal = axis_stds(config)
         follows = config.noise_glitch_m > 0 and config.noise_glitch_rate_per_m_s > 0
         speed = true_lateral_speed(true_x, track_start) if follows else None
+        if config.noise_lateral_step_m > 0:
+            local_x = stepwise_track(local_x, track_start, config.noise_lateral_step_m,
+                                     config.noise_lateral_step_speed_m_s)
         local_x = local_x + tracking_noise(track_start, n, rng=rng, lateral_speed=speed,
                                            **lateral, **shape)
         local_y = local_y + tracking_noise(track_start, n, rng=rng, **longitudinal, **shape)
