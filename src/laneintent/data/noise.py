@@ -75,7 +75,8 @@ def tracking_noise(track_start: np.ndarray, n_rows: int, std: float,
         half = len(kernel) // 2
         rate = glitch_rates(glitch_rate_hz, glitch_rate_per_m_s, lateral_speed, n_rows)
         if np.ndim(rate):
-            rate = _bump_start_rows(rate, track_start, lengths, width + 2 * half, 2 * half)
+            # Impulse k's bump begins at row k - 2h: it draws at that row's rate.
+            rate = _by_track(rate, track_start, lengths, width + 2 * half, 2 * half)
         impulses = glitch_impulses((len(lengths), width + 2 * half), rate, rng,
                                    base_rate_hz=glitch_rate_hz)
         padded += glitch_std * fftconvolve(impulses, kernel[None, :], mode="valid", axes=1)
@@ -115,10 +116,11 @@ def glitch_rates(rate_hz: float, rate_per_m_s: float, lateral_speed: np.ndarray 
     return rate_hz + rate_per_m_s * np.abs(np.asarray(lateral_speed, dtype=np.float64))
 
 
-def _bump_start_rows(values: np.ndarray, track_start: np.ndarray, lengths: np.ndarray,
-                     width: int, lead: int) -> np.ndarray:
-    """``(K, width)``: per track, for padded impulse ``k`` the value of row ``k - lead`` of
-    ``values (n_rows,)`` (the row its bump begins at), clipped to the track's rows."""
+def _by_track(values: np.ndarray, track_start: np.ndarray, lengths: np.ndarray, width: int,
+              lead: int = 0) -> np.ndarray:
+    """``(K, width)``: per track, at column ``k`` the value of its row ``k - lead`` of
+    ``values (n_rows,)``, clipped to the track's rows (a track's first / last row repeated).
+    """
     offset = np.clip(np.arange(width)[None, :] - lead, 0, (lengths - 1)[:, None])
     return values[track_start[:, None] + offset]
 
@@ -185,8 +187,7 @@ def stepwise_track(position: np.ndarray, track_start: np.ndarray, step_m: float,
         return np.zeros(0)
     lengths = np.diff(np.append(track_start, n))
     width = int(lengths.max())
-    offset = np.minimum(np.arange(width)[None, :], (lengths - 1)[:, None])
-    padded = np.asarray(position, dtype=np.float64)[track_start[:, None] + offset]
+    padded = _by_track(np.asarray(position, dtype=np.float64), track_start, lengths, width)
     out = np.empty_like(padded)
     held = padded[:, 0].copy()
     moving = np.zeros(len(lengths), dtype=bool)

@@ -212,8 +212,9 @@ def vehicle_lateral_motion(vehicle: np.ndarray, frame: np.ndarray, local_x: np.n
     near = np.zeros(n, dtype=bool)
     side = np.zeros(n)  # +1 / -1: right / left, the side of a change at most `lead` frames on
     if len(events.row):
-        order = np.argsort(key[np.asarray(events.row)])
-        event_key = key[np.asarray(events.row)][order]
+        unsorted_key = key[np.asarray(events.row)]
+        order = np.argsort(unsorted_key)
+        event_key = unsorted_key[order]
         at = np.searchsorted(event_key, key)
         for neighbour in (np.clip(at - 1, 0, None), np.clip(at, None, len(event_key) - 1)):
             near |= np.abs(event_key[neighbour] - key) <= reach

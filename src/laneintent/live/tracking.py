@@ -287,12 +287,8 @@ class LiveTracks:
     def _stepwise_x(self, vehicle: np.ndarray, true_x: np.ndarray) -> np.ndarray:
         """Each vehicle's stepwise-tracked Local_X (m, ``(n,)``) at this row, its true one on
         its first (:func:`laneintent.data.noise.stepwise_track`); remembers the state."""
-        if len(self._stepped_x) < len(self._ids):
-            size = max(len(self._ids), 2 * len(self._stepped_x))
-            self._stepped_x = np.concatenate(
-                [self._stepped_x, np.full(size - len(self._stepped_x), np.nan)])
-            self._catching_up = np.concatenate(
-                [self._catching_up, np.zeros(size - len(self._catching_up), dtype=bool)])
+        self._stepped_x = _per_id(self._stepped_x, len(self._ids), np.nan)
+        self._catching_up = _per_id(self._catching_up, len(self._ids), False)
         index = vehicle - 1
         previous = self._stepped_x[index]
         held, moving = stepwise_update(np.where(np.isnan(previous), true_x, previous),
@@ -305,14 +301,21 @@ class LiveTracks:
     def _lateral_speed(self, vehicle: np.ndarray, true_x: np.ndarray) -> np.ndarray:
         """Each vehicle's true |lateral speed| (m/s) against its previous row, 0 on its first
         (:func:`laneintent.data.sources.sim_fcd.true_lateral_speed`); remembers this row."""
-        if len(self._last_true_x) < len(self._ids):
-            grown = np.full(max(len(self._ids), 2 * len(self._last_true_x)), np.nan)
-            grown[: len(self._last_true_x)] = self._last_true_x
-            self._last_true_x = grown
+        self._last_true_x = _per_id(self._last_true_x, len(self._ids), np.nan)
         previous = self._last_true_x[vehicle - 1]
         speed = np.where(np.isnan(previous), 0.0, np.abs(true_x - previous) / FRAME_PERIOD_S)
         self._last_true_x[vehicle - 1] = true_x
         return speed
+
+
+def _per_id(values: np.ndarray, n_ids: int, fill: float | bool) -> np.ndarray:
+    """``values`` (one entry per id - 1) with room for ``n_ids`` ids: grown (at least doubled,
+    new entries ``fill``) when it is shorter, else itself."""
+    if len(values) >= n_ids:
+        return values
+    grown = np.full(max(n_ids, 2 * len(values)), fill, dtype=values.dtype)
+    grown[: len(values)] = values
+    return grown
 
 
 def rows_from_table(table: pa.Table) -> list[StepRows]:
