@@ -28,6 +28,14 @@ and ``generalize`` as well, ~6 min more per seed; reuses the cells a previous ru
     python studies/seed_spread.py --paired --data-seeds 0 ... --data-seeds 9 \\
         --workdir /tmp/spread --reuse --claims-dir /tmp/claims-runs
     laneintent claims --metrics-dir /tmp/claims-runs
+
+A second configuration whose overrides ``baselines`` does not read (e.g.
+``mcbe.encoder_placement``) can take each seed's ``baselines`` outputs from the first one's
+claims directory instead of rerunning the stage (~2.5 min per seed); the params ``baselines``
+lists in ``dvc.yaml`` must be equal in both, or the script stops::
+
+    python studies/seed_spread.py --paired ... --set mcbe.encoder_placement=per_learner \\
+        --workdir /tmp/spread --claims-dir /tmp/claims-per-learner --baselines-from /tmp/claims-runs
 """
 
 from __future__ import annotations
@@ -190,13 +198,44 @@ def train_and_transfer(data: Path, cell: Path, params: dict, reuse: bool = False
 CLAIMS_FILES = ("evaluate.json", "imbalance.json", "generalize.json", "transfer.json")
 
 
-def claims_run(cell: Path, run_dir: Path, reuse: bool = False) -> None:
+def _leaf(params: dict, dotted: str) -> object:
+    value: object = params
+    for part in dotted.split("."):
+        if not isinstance(value, dict) or part not in value:
+            return KeyError(dotted)  # a sentinel that compares unequal to any value
+        value = value[part]
+    return value
+
+
+def baselines_params_differ(earlier: dict, current: dict) -> list[str]:
+    """The params ``baselines`` lists in ``dvc.yaml`` whose values differ between two runs'
+    params: their ``baselines`` outputs are interchangeable only when this is empty."""
+    listed = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]["baselines"]["params"]
+    keys = [key for key in listed if isinstance(key, str)]
+    return [key for key in keys if repr(_leaf(earlier, key)) != repr(_leaf(current, key))]
+
+
+def claims_run(cell: Path, run_dir: Path, reuse: bool = False,
+               baselines_from: Path | None = None) -> None:
     """``baselines`` and ``generalize`` on a trained cell's windows, then the cell as one run
     directory of ``laneintent claims --metrics-dir``: its params and the four metric files
     the claims read. ``reuse``: as for :func:`train_and_transfer`, a metric file already there
-    is kept."""
+    is kept. ``baselines_from``: an earlier run directory of the same seed whose
+    ``imbalance.json`` is taken instead of running ``baselines`` (refused when a param that
+    ``baselines`` reads differs)."""
     params_file, log, metrics = cell / "params.yaml", cell / "log.txt", cell / "metrics"
-    if not (reuse and (metrics / "imbalance.json").is_file()):
+    if baselines_from is not None:
+        earlier = baselines_from / "params.yaml"
+        if not (earlier.is_file() and (baselines_from / "imbalance.json").is_file()):
+            raise SystemExit(f"--baselines-from: {baselines_from} has no params.yaml and "
+                             "imbalance.json of an earlier claims run")
+        differ = baselines_params_differ(yaml.safe_load(earlier.read_text()),
+                                         yaml.safe_load(params_file.read_text()))
+        if differ:
+            raise SystemExit(f"--baselines-from: {earlier} differs in params baselines reads: "
+                             f"{', '.join(differ)}")
+        shutil.copyfile(baselines_from / "imbalance.json", metrics / "imbalance.json")
+    elif not (reuse and (metrics / "imbalance.json").is_file()):
         run_stage("baselines", {"windows": cell / "windows",
                                 "baselines-out": metrics / "baselines.json",
                                 "imbalance-out": metrics / "imbalance.json",
@@ -258,12 +297,18 @@ def main(
     claims_dir: Path | None = typer.Option(
         None, help="With --paired: also run baselines and generalize per seed and write one "
         "run directory per seed here, for `laneintent claims --metrics-dir`."),
+    baselines_from: Path | None = typer.Option(
+        None, help="With --claims-dir: take each seed's baselines outputs from this earlier "
+        "claims directory (seed-N/) instead of running baselines; its params that baselines "
+        "reads must be equal."),
     out: Path = typer.Option(ROOT / "studies" / "results" / "seed_spread.json"),
 ) -> None:
     """Simulate each data seed, train and transfer with each model seed, and compare."""
     if claims_dir is not None and not paired:
         raise typer.BadParameter("--claims-dir needs --paired: the claims keep one run per "
                                  "seed, and a grid has several per model seed")
+    if baselines_from is not None and claims_dir is None:
+        raise typer.BadParameter("--baselines-from needs --claims-dir")
     base = yaml.safe_load(params.read_text())
     started = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="laneintent-spread-") as scratch:
@@ -281,7 +326,8 @@ def main(
                 reusable = reuse and _same_params(cell, cell_params)
                 summary = train_and_transfer(data, cell, cell_params, reusable)
                 if claims_dir is not None:
-                    claims_run(cell, claims_dir / f"seed-{model_seed}", reusable)
+                    claims_run(cell, claims_dir / f"seed-{model_seed}", reusable,
+                               baselines_from and baselines_from / f"seed-{model_seed}")
                 real = summary["real"]
                 cells.append({"data_seed": data_seed, "model_seed": model_seed,
                               "simulated_accuracy": round(summary["simulated_accuracy"], 4),
