@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import shlex
 import shutil
 import subprocess
 import sys
@@ -208,6 +209,23 @@ def test_experiment_changes_evaluate_metrics(repo: Path) -> None:
     assert all(name in DECLARED_METRICS for name, _ in rows), rows
     assert not [key for _, key in rows if any(word in key for word in CLOCK_WORDS)]
     assert len(rows) <= 150
+
+
+def test_the_documented_exp_show_view_fits_a_terminal(repo: Path) -> None:
+    # docs/dvc-views.md gives one `dvc exp show --drop ... --keep ...` line as the readable
+    # view: run it as written (after the experiment above) and check what it promises.
+    doc = (ROOT / "docs" / "dvc-views.md").read_text()
+    line = next(line for line in doc.splitlines() if line.startswith("dvc exp show --drop"))
+    args = shlex.split(line)
+    csv_rows = _run([sys.executable, "-m", "dvc", *args[1:], "--csv"], repo).stdout
+    header = csv_rows.splitlines()[0].split(",")
+    assert header == ["Experiment", "multiclass.accuracy", "summary.real.balanced_accuracy",
+                      "summary.real.lcr_recall", "events.false_alarms_per_vehicle_hour",
+                      "base.seed", "mcbe.n_estimators", "mcbe.encoder_placement"]
+    assert len(csv_rows.splitlines()) >= 3  # workspace, the commit and the experiment
+    table = _run([sys.executable, "-m", "dvc", *args[1:], "--no-pager"], repo,
+                 extra_env={"COLUMNS": "1000"}).stdout
+    assert max(len(line.rstrip()) for line in table.splitlines()) <= 200
 
 
 def test_claims_reach_experiments_of_earlier_commits(repo: Path) -> None:
