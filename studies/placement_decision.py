@@ -15,7 +15,12 @@ A study run by hand. Reads two ``laneintent claims`` results made on the same se
         --out-md /tmp/shared.md
     laneintent claims --metrics-dir /tmp/claims-per-learner --out-json /tmp/per_learner.json \\
         --out-md /tmp/per_learner.md
-    python studies/placement_decision.py /tmp/shared.json /tmp/per_learner.json
+    python studies/placement_decision.py /tmp/shared.json /tmp/per_learner.json \\
+        --shared-runs /tmp/claims-shared --per-learner-runs /tmp/claims-per-learner
+
+With the run directories (``seed-N/`` with ``params.yaml`` and ``evaluate.json``, as
+``--claims-dir`` writes them) the simulated test set's figures join the measures: the
+multiclass accuracy, the recall of each class and the adopted F1 of ``evaluate``.
 
 Per measure (every claim and every real-road figure the two results have in common): each
 placement's mean over seeds, the per-seed difference per_learner - shared (seeds paired: the
@@ -62,9 +67,45 @@ def measures(result: dict) -> dict[str, dict]:
     return found
 
 
+SIMULATED = {  # name: (title, path in evaluate.json)
+    "simulated_accuracy": ("simulated test: multiclass accuracy", ("multiclass", "accuracy")),
+    "simulated_recall_LCL": ("simulated test: LCL recall", ("multiclass", "recall", "LCL")),
+    "simulated_recall_LK": ("simulated test: LK recall", ("multiclass", "recall", "LK")),
+    "simulated_recall_LCR": ("simulated test: LCR recall", ("multiclass", "recall", "LCR")),
+    "simulated_adopted_f1": ("simulated test: adopted F1", ("adopted", "f1")),
+}
+
+
+def simulated_measures(runs: Path) -> dict[str, dict]:
+    """The :data:`SIMULATED` figures of every ``seed-N/evaluate.json`` under ``runs``, in
+    :func:`measures`' shape (larger is better for all of them)."""
+    import yaml
+
+    seeds, documents = [], []
+    for run in sorted(runs.glob("seed-*")):
+        params, evaluate = run / "params.yaml", run / "evaluate.json"
+        if not (params.is_file() and evaluate.is_file()):
+            raise typer.BadParameter(f"{run}: no params.yaml and evaluate.json")
+        seeds.append(int(yaml.safe_load(params.read_text())["base"]["seed"]))
+        documents.append(json.loads(evaluate.read_text()))
+    found = {}
+    for name, (title, path) in SIMULATED.items():
+        values = []
+        for document in documents:
+            value = document
+            for key in path:
+                value = value[key]
+            values.append(float(value))
+        found[name] = {"title": title, "better": LARGER, "seeds": seeds, "values": values,
+                       "unit": path[-1] if path[-1] in ("accuracy", "f1") else "recall"}
+    return found
+
+
 def compare(shared: dict, per_learner: dict) -> dict[str, dict]:
     """Per measure both: the means and the paired per_learner - shared difference."""
     a, b = measures(shared), measures(per_learner)
+    a.update(shared.get("_simulated", {}))
+    b.update(per_learner.get("_simulated", {}))
     rows: dict[str, dict] = {}
     for name in [n for n in a if n in b]:
         by_seed_a = dict(zip(a[name]["seeds"], a[name]["values"], strict=True))
@@ -123,10 +164,18 @@ def markdown(rows: dict[str, dict], result: dict[str, object], n_seeds: int) -> 
 def main(
     shared: Path = typer.Argument(..., help="laneintent claims JSON of the shared placement."),
     per_learner: Path = typer.Argument(..., help="... of the per_learner placement."),
+    shared_runs: Path | None = typer.Option(None, help="Run directories of the shared "
+                                            "placement (seed-N/), for the simulated figures."),
+    per_learner_runs: Path | None = typer.Option(None, help="... of per_learner."),
     out: Path = typer.Option(ROOT / "studies" / "results" / "placement_decision.json"),
 ) -> None:
     """Paired comparison of the two placements and the default it gives."""
     a, b = (json.loads(path.read_text()) for path in (shared, per_learner))
+    if (shared_runs is None) != (per_learner_runs is None):
+        raise typer.BadParameter("--shared-runs and --per-learner-runs go together")
+    if shared_runs is not None and per_learner_runs is not None:
+        a["_simulated"] = simulated_measures(shared_runs)
+        b["_simulated"] = simulated_measures(per_learner_runs)
     for label, res, expected in (("shared", a, "shared"), ("per_learner", b, "per_learner")):
         placement = res.get("where", {}).get("mcbe.encoder_placement", expected)
         if placement != expected:

@@ -65,7 +65,7 @@ def test_no_measure_worse_gives_per_learner(study, tmp_path):
         paths.append(tmp_path / name)
         paths[-1].write_text(json.dumps(result))
     out = tmp_path / "decision.json"
-    study.main(paths[0], paths[1], out)
+    study.main(paths[0], paths[1], shared_runs=None, per_learner_runs=None, out=out)
     written = json.loads(out.read_text())
     assert written["decision"]["default"] == "per_learner"
     assert written["n_seeds"] == 3
@@ -79,4 +79,37 @@ def test_swapped_inputs_are_refused(study, tmp_path):
     a.write_text(json.dumps(per_learner))
     b.write_text(json.dumps(shared))
     with pytest.raises(Exception, match=r"mcbe\.encoder_placement=per_learner"):
-        study.main(a, b, tmp_path / "out.json")
+        study.main(a, b, shared_runs=None, per_learner_runs=None, out=tmp_path / "out.json")
+
+
+def _runs(root: Path, accuracies: dict[int, float]) -> Path:
+    for seed, accuracy in accuracies.items():
+        run = root / f"seed-{seed}"
+        run.mkdir(parents=True)
+        (run / "params.yaml").write_text(f"base:\n  seed: {seed}\n")
+        (run / "evaluate.json").write_text(json.dumps({
+            "multiclass": {"accuracy": accuracy,
+                           "recall": {"LCL": 0.9, "LK": 0.7, "LCR": accuracy - 0.1}},
+            "adopted": {"f1": 0.93}}))
+    return root
+
+
+def test_simulated_figures_come_from_the_run_directories(study, tmp_path):
+    shared = _result("shared", [0.010, 0.020, 0.030], [0.20, 0.20, 0.20], [0, 1, 2])
+    per_learner = _result("per_learner", [0.011, 0.021, 0.031], [0.20, 0.20, 0.20], [0, 1, 2])
+    paths = [tmp_path / "s.json", tmp_path / "p.json"]
+    paths[0].write_text(json.dumps(shared))
+    paths[1].write_text(json.dumps(per_learner))
+    # per_learner's simulated accuracy is lower on every seed, by 0.010, 0.012 and 0.011
+    study.main(paths[0], paths[1],
+               shared_runs=_runs(tmp_path / "rs", {0: 0.820, 1: 0.830, 2: 0.810}),
+               per_learner_runs=_runs(tmp_path / "rp", {2: 0.799, 0: 0.810, 1: 0.818}),
+               out=tmp_path / "d.json")
+    written = json.loads((tmp_path / "d.json").read_text())
+    accuracy = written["measures"]["simulated_accuracy"]
+    assert accuracy["seeds"] == [0, 1, 2]
+    assert accuracy["difference"]["values"] == pytest.approx([-0.010, -0.012, -0.011])
+    assert accuracy["per_learner_worse"] is True
+    assert written["measures"]["simulated_adopted_f1"]["difference"]["mean"] == 0.0
+    assert written["decision"]["default"] == "shared"
+    assert "simulated_accuracy" in written["decision"]["measures_keeping_shared"]
