@@ -125,12 +125,13 @@ def _jump_counts(signed_jump: np.ndarray, vehicle_index: np.ndarray, has_jump: n
 
 
 def _lag_sums(v_y: np.ndarray, frame: np.ndarray, vehicle_index: np.ndarray,
-              away: np.ndarray) -> np.ndarray:
-    """The ``"lag_sums"`` of :func:`vehicle_lateral_motion`, ``(V, L, 6)``."""
+              away: np.ndarray, lags_s: tuple[float, ...] = AUTOCORRELATION_LAGS_S
+              ) -> np.ndarray:
+    """The ``"lag_sums"`` of :func:`vehicle_lateral_motion`, ``(V, L, 6)``, at ``lags_s``."""
     n = len(v_y)
     n_vehicles = int(vehicle_index[-1]) if n else 0
-    sums = np.zeros((n_vehicles, len(AUTOCORRELATION_LAGS_S), 6))
-    for column, lag_s in enumerate(AUTOCORRELATION_LAGS_S):
+    sums = np.zeros((n_vehicles, len(lags_s), 6))
+    for column, lag_s in enumerate(lags_s):
         lag = round(lag_s / FRAME_PERIOD_S)
         if n <= lag:
             continue
