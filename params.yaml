@@ -253,12 +253,17 @@ generalize:
 
 transfer:                     # the trained ensemble on the real US-101 sample (test only)
   sample: ''                  # NGSIM text file (.txt/.gz) instead of the shipped sample
-  added_noise:                # robustness check: raw-NGSIM-like tracking noise on the sample
-    lateral_m: 0.15           # std of the smooth lateral error (m)
+  added_noise:                # raw NGSIM's tracking noise on the sample (studies/raw_noise_fit.py)
+    lateral_m: 0.01           # std of the smooth lateral error (m)
     longitudinal_m: 0.3       # std of the smooth longitudinal error (m)
     correlation_s: 1.0        # its correlation time (s)
-    jitter_m: 0.05            # white frame-to-frame jitter (m)
-  input_smoothing:            # the noisy sample once more with its input smoothed
+    jitter_m: 0.0             # white frame-to-frame jitter (m)
+  heavy_noise:                # stress test: several times raw NGSIM's noise
+    lateral_m: 0.15
+    longitudinal_m: 0.3
+    correlation_s: 1.0
+    jitter_m: 0.05
+  input_smoothing:            # both noisy samples once more with their input smoothed
     method: savgol            # none | savgol
     window: 11                # frames (odd)
     order: 2                  # polynomial order

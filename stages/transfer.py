@@ -4,9 +4,11 @@ The real reference sample (``src/laneintent/data/reference/``, or ``transfer.sam
 with the ``preprocess`` settings, every LK window kept, all of it test data, and scored as
 ``evaluate`` scores its test set: balanced and on all windows, LK false alarms, lane-change
 events (flagged at TTLC >= 1/2/3 s, continuous lead) with intervals over vehicles, and one
-row per event (``event_rows``: where the sample's errors sit) — once as
-recorded and once with raw-NGSIM-like tracking noise added (``transfer.added_noise``)
-(:mod:`laneintent.experiments.real_road`).
+row per event (``event_rows``: where the sample's errors sit) — as recorded, with raw
+NGSIM's tracking noise added (``transfer.added_noise``, fitted to the shipped raw NGSIM rows),
+with a heavy stress-test noise (``transfer.heavy_noise``), and each noisy one with its input
+smoothed (``transfer.input_smoothing``) (:mod:`laneintent.experiments.real_road`); and the lane
+keepers' lateral tracking noise of each beside the raw rows' (``lateral_noise``).
 
 Also the fidelity report: the distributions the classifier reads, simulated US-101 against
 the real sample (:mod:`laneintent.evaluation.fidelity`; trained without US-101, e.g. on highD,
@@ -98,6 +100,7 @@ def main(
             TransferConfigs,
             compared_site,
             fidelity_of,
+            lateral_noise_of,
             score_reference,
             transfer_result,
             write_transfer_figures,
@@ -118,7 +121,8 @@ def main(
         sample = load_reference_sample(configs.transfer.sample or None)
         scored, real_windows = score_reference(sample, ae, mcbe, base.seed, configs)
         result = transfer_result(sample, configs.transfer, scored,
-                                 simulated_result["multiclass"]["accuracy"])
+                                 simulated_result["multiclass"]["accuracy"],
+                                 lateral_noise_of(sample, configs.transfer, base.seed))
         report, simulated_measures, real_measures, profile = fidelity_of(
             windows, site_recording_files(raw, site), totals, site, sample, real_windows,
             configs, base.seed)

@@ -1,8 +1,9 @@
 """Smoothing a simulation-trained model's noisy real input -> studies/results/input_smoothing.json.
 
 A study run by hand, not a speed target: the trained default models score the real US-101
-reference sample with raw-NGSIM-like tracking noise added (``transfer.added_noise``, the
-``noisy`` scoring of the ``transfer`` stage), its windows built with each causal
+reference sample with the heavy stress-test noise added (``transfer.heavy_noise``, the
+``heavy`` scoring of the ``transfer`` stage; raw NGSIM's own noise, ``transfer.added_noise``,
+is too small for a filter to help: ``docs/real-roads.md``), its windows built with each causal
 Savitzky-Golay filter of a grid (and without one), the model unchanged. Per filter: the lane
 keepers' |v_y| the classifier reads (median, 90th percentile, KS to the clean sample's) and the
 ``transfer`` headline figures (balanced accuracy, LK false alarms, recalls, adopted F1). The
@@ -79,7 +80,7 @@ def main(
     encoder = load_shared_encoder(models / "ae", mcbe, ae_config)
     ensemble = load_ensemble(models / "mcbe")
     tables = {"clean": sample.table,
-              "noisy": with_added_noise(sample.table, transfer.added_noise, base.seed)}
+              "noisy": with_added_noise(sample.table, transfer.heavy_noise, base.seed)}
     recorded = lane_keeper_speeds(reference_windows(sample.table, geometry, preprocess,
                                                     base.seed), preprocess)
     rows = []
@@ -111,7 +112,7 @@ def main(
     shown = models.resolve()
     shown = shown.relative_to(ROOT) if shown.is_relative_to(ROOT) else models
     write_json({"models": str(shown), "seed": base.seed,
-                "added_noise": dataclasses.asdict(transfer.added_noise),
+                "added_noise": dataclasses.asdict(transfer.heavy_noise),
                 "filters": rows, "seconds": round(time.perf_counter() - started, 1),
                 "machine": {"platform": platform.platform(), "python": platform.python_version()}},
                out)

@@ -161,11 +161,16 @@ def test_repro_produces_every_metric_and_says_the_data_is_simulated(repo: Path) 
     # The neighbours of the sample's 242 LK windows, by lane.
     assert {name: m["n_real"] for name, m in fidelity["neighbour_lateral"].items()} == {
         "own_lane_abs_dvy_lk": 382, "left_lane_abs_dvy_lk": 485, "right_lane_abs_dvy_lk": 487}
-    # Smoothing the noisy input takes most of the jitter's lateral "velocity" away again.
+    # Smoothing the heavy noise's input takes most of the jitter's lateral "velocity" away
+    # again; raw NGSIM's level (the fitted noise) leaves the sample's lane keepers as they are.
     noise = fidelity["added_noise_lk_abs_v_y"]
-    assert noise["real_noisy"]["p50"] > noise["real_noisy_smoothed"]["p50"] > (
+    assert noise["real_heavy"]["p50"] > noise["real_heavy_smoothed"]["p50"] > (
         noise["real"]["p50"])
+    assert noise["real_noisy"]["p50"] == pytest.approx(noise["real"]["p50"], rel=0.1)
     assert transfer["noisy_smoothed"]["class_counts"] == transfer["noisy"]["class_counts"]
+    assert transfer["heavy_smoothed"]["class_counts"] == transfer["heavy"]["class_counts"]
+    assert transfer["lateral_noise"]["raw_ngsim_rows"]["abs_v_y"]["p50"] == pytest.approx(
+        0.107, abs=0.001)
     assert transfer["input_smoothing"] == {"method": "savgol", "window": 11, "order": 2}
     report = (repo / "metrics/report.md").read_text()
     assert "The data is simulated" in report

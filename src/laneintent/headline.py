@@ -42,6 +42,8 @@ HEADLINE_KEYS: Mapping[str, tuple[str, ...]] = {
     "generalize": ("skipped", "*.*.accuracy"),
     "transfer": (
         "summary.real.*", "summary.simulated_accuracy", "summary.accuracy_gap",
+        *(f"summary.real_{variant}.balanced_accuracy"
+          for variant in ("noisy", "noisy_smoothed", "heavy", "heavy_smoothed")),
         "clean.balanced.bootstrap.accuracy.low", "clean.balanced.bootstrap.accuracy.high",
         "clean.events.n_events",
     ),

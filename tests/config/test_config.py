@@ -200,3 +200,31 @@ def test_n_jobs_zero_is_refused_at_parse_time(section: str) -> None:
                                  "core, or a positive count)")
     assert parse_section(SECTIONS[section], {**mapping, **({"n_jobs": -1} if section == "mcbe"
                                              else {"imbalance": {"n_jobs": -1}})}, section)
+
+
+@pytest.mark.parametrize(("mapping", "message"), [
+    ({"heavy_noise": {"jitter_m": -0.1}},
+     "params: transfer.heavy_noise.jitter_m = -0.1: must be >= 0"),
+    ({"heavy_noise": {"correlation_s": 0}},
+     "params: transfer.heavy_noise.correlation_s = 0.0: must be > 0"),
+    ({"added_noise": {"lateral_m": 3}},
+     "params: transfer.added_noise.lateral_m = 3.0: must be <= 2"),
+    ({"heavy_noise": {"jitter": 0.1}}, "params: transfer.heavy_noise.jitter: unknown key "
+     "(allowed: lateral_m, longitudinal_m, correlation_s, jitter_m)"),
+])
+def test_a_bad_noise_of_transfer_is_one_line_naming_its_key(mapping: dict, message: str) -> None:
+    from laneintent.config import TransferConfig
+
+    with pytest.raises(ConfigError) as caught:
+        parse_section(TransferConfig, mapping, "transfer")
+    assert str(caught.value) == message
+
+
+def test_the_transfer_noises_default_to_the_fit_and_the_old_stress_test() -> None:
+    from laneintent.config import TransferConfig
+
+    config = parse_section(TransferConfig, {}, "transfer")
+    assert (config.added_noise.lateral_m, config.added_noise.jitter_m) == (0.01, 0.0)
+    assert (config.heavy_noise.lateral_m, config.heavy_noise.longitudinal_m,
+            config.heavy_noise.correlation_s, config.heavy_noise.jitter_m) == (0.15, 0.3, 1.0,
+                                                                              0.05)

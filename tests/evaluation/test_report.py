@@ -110,7 +110,9 @@ def test_imbalance_transfer_and_fidelity_sections() -> None:
                           "n_windows": 300, "events": events(9),
                           "lk_false_alarm_rate": {"value": 0.12}},
                 "noisy": {"balanced": balanced(0.65, 0.8), "n_windows": 300},
-                "noisy_smoothed": {"balanced": balanced(0.73, 0.86), "n_windows": 290}}
+                "noisy_smoothed": {"balanced": balanced(0.73, 0.86), "n_windows": 290},
+                "heavy": {"balanced": balanced(0.55, 0.7), "n_windows": 300},
+                "heavy_smoothed": {"balanced": balanced(0.6, 0.75), "n_windows": 280}}
     fidelity = {"measures": {"speed": {"n_simulated": 10, "n_real": 20,
                                        "simulated": {"p50": 14.0, "p90": 20.0},
                                        "real": {"p50": 15.0, "p90": 21.0},
@@ -129,8 +131,11 @@ def test_imbalance_transfer_and_fidelity_sections() -> None:
     assert any(line.startswith("| real + noise | 300 | 0.650 |") for line in lines)
     assert any(line.startswith("| real + noise, input smoothed | 290 | 0.730 |")
                for line in lines)
+    assert any(line.startswith("| real + heavy noise | 300 | 0.550 |") for line in lines)
+    assert any(line.startswith("| real + heavy noise, input smoothed | 280 | 0.600 |")
+               for line in lines)
     without = lines_of(transfer={key: part for key, part in transfer.items()
-                                 if key != "noisy_smoothed"})
+                                 if key not in ("noisy_smoothed", "heavy_smoothed")})
     # Without the median observed span (transfer files before it) the sentence ends earlier.
     assert not any("input smoothed |" in line for line in without)
     assert ("Real lane-change events: 9 with windows (8 observed at TTLC ≥ 1s, 7 observed at "
@@ -249,6 +254,15 @@ def test_fidelity_section_tables_the_lane_change_profile_and_the_added_noise() -
                                    "ks_to_simulated": 0.56},
                     "real_noisy_smoothed": {"p10": 0.02, "p50": 0.15, "p90": 0.5,
                                             "ks_to_simulated": 0.21}}}
+    heavy = {**fidelity, "added_noise_lk_abs_v_y": {
+        **fidelity["added_noise_lk_abs_v_y"],
+        "real_heavy": {"p10": 0.1, "p50": 0.53, "p90": 1.32, "ks_to_simulated": 0.6},
+        "real_heavy_smoothed": {"p10": 0.05, "p50": 0.23, "p90": 0.59,
+                                "ks_to_simulated": 0.3}}}
+    noise = next(line for line in lines_of(fidelity=heavy)
+                 if line.startswith("Lane keepers' |v_y|"))
+    assert noise.endswith("(KS 0.210); with the heavy noise of `transfer.heavy_noise` 0.530 / "
+                          "1.320 (KS 0.600), input smoothed 0.230 / 0.590 (KS 0.300).")
     lines = lines_of(fidelity=fidelity)
     assert ("| -1.0 | 0.200 | 0.100 [0.050, 0.300] (n=3) | 0.200 | 0.100 [0.050, 0.300] (n=3) "
             "| 0.200 | 0.100 [0.050, 0.300] (n=3) |") in lines

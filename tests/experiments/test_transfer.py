@@ -158,3 +158,45 @@ def test_trajectory_measures_equal_the_per_table_measures(tmp_path) -> None:
     none = LaneChangeEvents(**{field: value[:0] for field, value in vars(events).items()})
     assert table_moves(table, lanes, 5, events=none) == {}
     assert table_profiles(table, lanes, 5, none)["left"].shape[0] == 0
+
+
+def test_transfer_result_reports_every_variant_and_both_noises() -> None:
+    from laneintent.config import TransferConfig
+    from laneintent.data.reference import load_reference_sample
+    from laneintent.experiments.real_road import lateral_noise_of, transfer_result
+    from laneintent.headline import count_values
+    from laneintent.headline import headline as metrics_headline
+
+    windows, proba = _windows()
+    settings = EvaluateConfig(bootstrap_resamples=20)
+    wrong = proba.copy()
+    wrong[0, 12:24] = [0.8, 0.1, 0.1]  # every LK window called LCL
+    names = ("clean", "noisy", "noisy_smoothed", "heavy", "heavy_smoothed")
+    scored = {name: score_windows(windows, wrong if name == "heavy" else proba, settings,
+                                  (1.0,), seed=0, purpose="transfer") for name in names}
+    sample = load_reference_sample()
+    config = TransferConfig()
+    noise = lateral_noise_of(sample, config, seed=0)
+    result = transfer_result(sample, config, scored, 0.8, noise)
+    assert set(names) <= set(result)
+    summary = result["summary"]
+    assert summary["real_heavy"]["lk_false_alarm_rate"] == 1.0
+    assert summary["real"]["lk_false_alarm_rate"] == pytest.approx(3 / 12)
+    assert result["heavy_noise"] == {"lateral_m": 0.15, "longitudinal_m": 0.3,
+                                     "correlation_s": 1.0, "jitter_m": 0.05}
+    assert result["added_noise"] == {"lateral_m": 0.01, "longitudinal_m": 0.3,
+                                     "correlation_s": 1.0, "jitter_m": 0.0}
+    # The lane keepers' noise beside its target: the raw rows' median 0.107 m/s; the heavy
+    # noise about five times that, the fitted one the sample's own.
+    assert set(noise) == {"raw_ngsim_rows", "clean", "noisy", "heavy"}
+    assert noise["raw_ngsim_rows"]["abs_v_y"]["p50"] == pytest.approx(0.107, abs=0.001)
+    assert noise["heavy"]["abs_v_y"]["p50"] > 4.5 * noise["raw_ngsim_rows"]["abs_v_y"]["p50"]
+    assert noise["noisy"]["abs_v_y"]["p50"] == pytest.approx(
+        noise["clean"]["abs_v_y"]["p50"], rel=0.02)
+    # The headline: the clean figures plus one balanced accuracy per noisy variant.
+    shown = metrics_headline("transfer", result)["summary"]
+    assert {key: set(value) for key, value in shown.items() if isinstance(value, dict)} == {
+        "real": set(summary["real"]),
+        **{f"real_{name}": {"balanced_accuracy"} for name in names[1:]}}
+    assert shown["real_heavy"]["balanced_accuracy"] == summary["real_heavy"]["balanced_accuracy"]
+    assert count_values(metrics_headline("transfer", result)) == 9 + 4 + 2 + 3

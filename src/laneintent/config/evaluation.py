@@ -76,16 +76,22 @@ class GeneralizeConfig:
 
 @dataclass(frozen=True)
 class AddedNoiseConfig:
-    """Tracking noise added to the real sample's positions for the robustness check
+    """Tracking noise added to the real sample's positions for a robustness check
     (:func:`laneintent.data.noise.tracking_noise`): ``lateral_m`` / ``longitudinal_m`` = std of the
     smooth part with correlation time ``correlation_s``, ``jitter_m`` = std of white
-    frame-to-frame jitter. The defaults are raw-NGSIM-like: the CommonRoad excerpt is smoother
-    than the raw files (shared/real/README.md)."""
+    frame-to-frame jitter (both axes). The defaults are fitted to raw NGSIM US-101 rows
+    (``studies/raw_noise_fit.py``): the shipped sample's lane keepers are already as rough as raw
+    rows laterally, so the fitted lateral noise is next to none."""
 
-    lateral_m: float = field(default=0.15, metadata=limits(min=0, max=2))
+    lateral_m: float = field(default=0.01, metadata=limits(min=0, max=2))
     longitudinal_m: float = field(default=0.3, metadata=limits(min=0, max=5))
     correlation_s: float = field(default=1.0, metadata=limits(gt=0, max=30))
-    jitter_m: float = field(default=0.05, metadata=limits(min=0, max=2))
+    jitter_m: float = field(default=0.0, metadata=limits(min=0, max=2))
+
+
+HEAVY_NOISE = AddedNoiseConfig(lateral_m=0.15, longitudinal_m=0.3, correlation_s=1.0,
+                               jitter_m=0.05)
+"""The stress test's noise (``transfer.heavy_noise``): several times raw NGSIM's."""
 
 
 @dataclass(frozen=True)
@@ -94,13 +100,15 @@ class TransferConfig:
 
     ``sample``: an NGSIM text file (plain or ``.gz``) of US-101 rows to score instead of the
     shipped sample (empty = :func:`laneintent.data.reference.reference_sample_path`).
-    ``added_noise``: the noise of the robustness check (scored beside the clean sample).
-    ``input_smoothing``: the smoothing of the noisy sample's third scoring (``noisy_smoothed``):
-    the same model, only its real input smoothed, as :class:`~laneintent.predictor.Predictor`
-    does with ``input_smoothing`` for raw NGSIM files.
+    ``added_noise``: the noise of raw NGSIM rows (fitted to the shipped raw rows), scored beside
+    the clean sample (``noisy``); ``heavy_noise``: a stress test well beyond it (``heavy``).
+    ``input_smoothing``: the smoothing of both noisy variants' second scoring
+    (``noisy_smoothed``, ``heavy_smoothed``): the same model, only its real input smoothed, as
+    :class:`~laneintent.predictor.Predictor` does with ``input_smoothing``.
     """
 
     sample: str = ""
     added_noise: AddedNoiseConfig = field(default_factory=AddedNoiseConfig)
+    heavy_noise: AddedNoiseConfig = field(default_factory=lambda: HEAVY_NOISE)
     input_smoothing: SmoothingConfig = field(
         default_factory=lambda: SmoothingConfig(method="savgol"))

@@ -171,9 +171,10 @@ def _transfer(transfer: Mapping[str, Any], evaluate: Mapping[str, Any] | None) -
              f"The ensemble trained on the default data, scored on the real reference sample "
              f"({sample['rows']} rows, {sample['vehicles']} vehicles of NGSIM "
              f"{sample['site']}; never trained on). Balanced as the test set; 95 % intervals "
-             "resample vehicles. *real + noise*: the sample with raw-NGSIM-like tracking noise "
-             "added (`transfer.added_noise`); *real + noise, input smoothed*: the same noisy "
-             "windows built with `transfer.input_smoothing`, the model unchanged.", "",
+             "resample vehicles. *real + noise*: the sample with raw NGSIM's tracking noise "
+             "added (`transfer.added_noise`, fitted to raw NGSIM rows); *real + heavy noise*: a "
+             "stress test well beyond it (`transfer.heavy_noise`); *input smoothed*: the same "
+             "noisy windows built with `transfer.input_smoothing`, the model unchanged.", "",
              "| | windows | balanced acc | 95 % | adopted F1 | 95 % | R LCL | R LK | R LCR "
              "| LK false alarms | flagged at TTLC ≥ 1 s | median lead |", "|---" * 12 + "|"]
     rows: list[tuple[str, Mapping[str, Any]]] = []
@@ -181,8 +182,11 @@ def _transfer(transfer: Mapping[str, Any], evaluate: Mapping[str, Any] | None) -
         rows.append(("simulated test set", {"balanced": evaluate, "events": evaluate.get(
             "events"), "n_windows": evaluate["n_windows"]}))
     rows += [("real sample", transfer["clean"]), ("real + noise", transfer["noisy"])]
-    if "noisy_smoothed" in transfer:
-        rows.append(("real + noise, input smoothed", transfer["noisy_smoothed"]))
+    for key, name in (("noisy_smoothed", "real + noise, input smoothed"),
+                      ("heavy", "real + heavy noise"),
+                      ("heavy_smoothed", "real + heavy noise, input smoothed")):
+        if key in transfer:
+            rows.append((name, transfer[key]))
     for name, part in rows:
         balanced = part["balanced"]
         recall = balanced["multiclass"]["recall"]
@@ -286,7 +290,9 @@ def _fidelity(fidelity: Mapping[str, Any]) -> list[str]:
                   f"`transfer.added_noise` {_f(noisy['real_noisy']['p50'])} / "
                   f"{_f(noisy['real_noisy']['p90'])} "
                   f"(KS {_f(noisy['real_noisy']['ks_to_simulated'])})"
-                  + _smoothed_noise(noisy.get("real_noisy_smoothed")) + ".", ""]
+                  + _smoothed_noise(noisy.get("real_noisy_smoothed"))
+                  + _heavy_noise(noisy.get("real_heavy"), noisy.get("real_heavy_smoothed"))
+                  + ".", ""]
     return lines
 
 
@@ -348,6 +354,18 @@ def _smoothed_noise(entry: Mapping[str, Any] | None) -> str:
         return ""
     return (f"; the same with the input smoothed (`transfer.input_smoothing`) "
             f"{_f(entry['p50'])} / {_f(entry['p90'])} (KS {_f(entry['ks_to_simulated'])})")
+
+
+def _heavy_noise(entry: Mapping[str, Any] | None, smoothed: Mapping[str, Any] | None) -> str:
+    """The lane keepers' |v_y| under `transfer.heavy_noise` (and smoothed), when reported."""
+    if not entry:
+        return ""
+    text = (f"; with the heavy noise of `transfer.heavy_noise` {_f(entry['p50'])} / "
+            f"{_f(entry['p90'])} (KS {_f(entry['ks_to_simulated'])})")
+    if smoothed:
+        text += (f", input smoothed {_f(smoothed['p50'])} / {_f(smoothed['p90'])} "
+                 f"(KS {_f(smoothed['ks_to_simulated'])})")
+    return text
 
 
 def _profile(profile: Mapping[str, Any]) -> list[str]:

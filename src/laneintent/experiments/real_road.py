@@ -1,8 +1,9 @@
-"""The ``transfer`` stage's computation: the real sample scored three ways, the fidelity report
+"""The ``transfer`` stage's computation: the real sample scored five ways, the fidelity report
 and the figures.
 
-:func:`score_reference` windows the real reference sample as recorded, with added tracking
-noise and with that noise under the input smoothing, and scores each with the trained models
+:func:`score_reference` windows the real reference sample as recorded, with raw NGSIM's
+tracking noise added, with a heavy stress-test noise, and each noisy one under the input
+smoothing, and scores each with the trained models
 (:func:`laneintent.experiments.transfer.score_windows`); :func:`transfer_result` is what
 ``transfer.json`` holds. :func:`fidelity_of` compares the training site's windows and
 trajectories with the sample (:mod:`laneintent.evaluation.fidelity`): ``fidelity.json``.
@@ -18,13 +19,14 @@ from pathlib import Path
 import numpy as np
 
 from laneintent.config import (
+    AddedNoiseConfig,
     AETrainConfig,
     EvaluateConfig,
     MCBEConfig,
     PreprocessConfig,
     TransferConfig,
 )
-from laneintent.data.reference import REFERENCE_SITE, reference_geometry
+from laneintent.data.reference import REFERENCE_SITE, load_raw_rows, reference_geometry
 from laneintent.data.sources import Recording
 from laneintent.data.stats import trajectory_figures
 from laneintent.data.windows.io import WindowSet, load_window_set
@@ -39,6 +41,7 @@ from laneintent.evaluation.fidelity import (
     partial_lanes,
     window_measures,
 )
+from laneintent.evaluation.fidelity.noise import table_lateral_noise
 from laneintent.evaluation.paper import LANE_CHANGE_EVENTS
 from laneintent.evaluation.plots import (
     transfer_detection_rows,
@@ -80,23 +83,28 @@ class TransferConfigs:
     transfer: TransferConfig
 
 
+NOISY_VARIANTS = {"noisy": "added_noise", "heavy": "heavy_noise"}
+"""The noisy variants of the sample and the ``transfer`` setting of each one's noise: raw
+NGSIM's level (fitted) and the stress test."""
+
+
 def score_reference(sample: Recording, ae: Path, mcbe: Path, seed: int,
                     configs: TransferConfigs) -> tuple[dict[str, dict], dict[str, WindowSet]]:
-    """The sample's windows scored as recorded (``clean``), with added noise (``noisy``), and
-    with added noise under ``transfer.input_smoothing`` (``noisy_smoothed``: the same model,
-    only its input smoothed).
+    """The sample's windows scored as recorded (``clean``), with raw NGSIM's tracking noise
+    added (``noisy``: ``transfer.added_noise``) and with the stress test's (``heavy``:
+    ``transfer.heavy_noise``), and each noisy one under ``transfer.input_smoothing``
+    (``noisy_smoothed``, ``heavy_smoothed``: the same model, only its input smoothed).
 
     Returns the :func:`score_windows` result and the windows, per variant.
     """
     geometry = reference_geometry()
-    noisy = with_added_noise(sample.table, configs.transfer.added_noise, seed)
     smoothed_input = dataclasses.replace(configs.preprocess,
                                          smoothing=configs.transfer.input_smoothing)
-    variants = {
-        "clean": (sample.table, configs.preprocess),
-        "noisy": (noisy, configs.preprocess),
-        "noisy_smoothed": (noisy, smoothed_input),
-    }
+    variants = {"clean": (sample.table, configs.preprocess)}
+    for name, setting in NOISY_VARIANTS.items():
+        noisy = with_added_noise(sample.table, getattr(configs.transfer, setting), seed)
+        variants[name] = (noisy, configs.preprocess)
+        variants[f"{name}_smoothed"] = (noisy, smoothed_input)
     encoder = load_shared_encoder(ae, configs.mcbe, configs.train_ae)
     ensemble = load_ensemble(mcbe)
     scored, windowed = {}, {}
@@ -108,13 +116,33 @@ def score_reference(sample: Recording, ae: Path, mcbe: Path, seed: int,
     return scored, windowed
 
 
+def lateral_noise_of(sample: Recording, config: TransferConfig, seed: int
+                     ) -> dict[str, dict[str, object]]:
+    """Lane keepers' lateral tracking noise (:func:`table_lateral_noise`) of the shipped raw
+    NGSIM rows (the target of ``transfer.added_noise``), of the sample as recorded and of each
+    noisy variant's trajectories, drawn as :func:`score_reference` draws them."""
+    measures = {"raw_ngsim_rows": table_lateral_noise(load_raw_rows().table),
+                "clean": table_lateral_noise(sample.table)}
+    for name, setting in NOISY_VARIANTS.items():
+        measures[name] = table_lateral_noise(
+            with_added_noise(sample.table, getattr(config, setting), seed))
+    return measures
+
+
+def _noise(noise: AddedNoiseConfig) -> dict[str, float]:
+    return {"lateral_m": noise.lateral_m, "longitudinal_m": noise.longitudinal_m,
+            "correlation_s": noise.correlation_s, "jitter_m": noise.jitter_m}
+
+
 def transfer_result(sample: Recording, config: TransferConfig, scored: dict[str, dict],
-                    simulated_accuracy: float) -> dict[str, object]:
+                    simulated_accuracy: float,
+                    lateral_noise: dict[str, dict[str, object]] | None = None
+                    ) -> dict[str, object]:
     """The transfer stage's details (``metrics/details/transfer.json``): the sample, the
-    summary figures, the added noise, and everything :func:`score_windows` reports per
-    variant."""
+    summary figures per variant, the added noises, the lane keepers' lateral noise per
+    variant (``lateral_noise``: :func:`lateral_noise_of`), and everything
+    :func:`score_windows` reports per variant."""
     clean = scored["clean"]
-    noise = config.added_noise
     return {
         "sample": {
             "site": sample.site,
@@ -126,16 +154,15 @@ def transfer_result(sample: Recording, config: TransferConfig, scored: dict[str,
             "real": headline(clean),
             "real_noisy": headline(scored["noisy"]),
             "real_noisy_smoothed": headline(scored["noisy_smoothed"]),
+            "real_heavy": headline(scored["heavy"]),
+            "real_heavy_smoothed": headline(scored["heavy_smoothed"]),
             "simulated_accuracy": simulated_accuracy,
             "accuracy_gap": simulated_accuracy - clean["balanced"]["multiclass"]["accuracy"],
         },
-        "added_noise": {
-            "lateral_m": noise.lateral_m,
-            "longitudinal_m": noise.longitudinal_m,
-            "correlation_s": noise.correlation_s,
-            "jitter_m": noise.jitter_m,
-        },
+        "added_noise": _noise(config.added_noise),
+        "heavy_noise": _noise(config.heavy_noise),
         "input_smoothing": dataclasses.asdict(config.input_smoothing),
+        **({"lateral_noise": lateral_noise} if lateral_noise is not None else {}),
         **scored,
     }
 
@@ -207,7 +234,7 @@ def fidelity_of(windows: Path, recordings: list[Path], totals: dict[str, dict[st
     # Why the added noise raises LK false alarms, and what smoothing the input leaves of it:
     # the |v_y| lane keepers show the classifier.
     variants = {"real": real_measures["lk_abs_v_y"]}
-    for name in ("noisy", "noisy_smoothed"):
+    for name in ("noisy", "noisy_smoothed", "heavy", "heavy_smoothed"):
         variants[f"real_{name}"] = window_measures(real_windows[name],
                                                    preprocess.synthetic_ahead_m)["lk_abs_v_y"]
     report["added_noise_lk_abs_v_y"] = noise_shift(simulated_measures["lk_abs_v_y"], variants)
