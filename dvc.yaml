@@ -346,7 +346,35 @@ stages:
     outs:
       - metrics/details/evaluate.json:
           cache: false
-      - metrics/plots/metrics_vs_members.png:
+      - Operating curve, simulated test stream (tuning and report halves):
+      template: .dvc/plots/operating_curve.json
+      x: false_alarms_per_vehicle_hour
+      y:
+        metrics/plots/operating_curve_simulated.csv: announced_lead_ge_1s
+      x_label: false alarms per vehicle-hour (symmetric log scale)
+      y_label: share of lane changes announced >= 1 s ahead
+  - Operating curve, real US-101 sample:
+      template: .dvc/plots/operating_curve.json
+      x: false_alarms_per_vehicle_hour
+      y:
+        metrics/plots/operating_curve_real.csv: announced_lead_ge_1s
+      x_label: false alarms per vehicle-hour (symmetric log scale)
+      y_label: share of lane changes announced >= 1 s ahead
+  - Operating curve, live loop:
+      template: .dvc/plots/operating_curve.json
+      x: false_alarms_per_vehicle_hour
+      y:
+        metrics/plots/live_operating_curve.csv: announced_lead_ge_1s
+      x_label: false alarms per vehicle-hour (symmetric log scale)
+      y_label: share of lane changes announced >= 1 s ahead
+  - Reliability on the simulated stream, by prior:
+      template: .dvc/plots/reliability_by_prior.json
+      x: confidence
+      y:
+        metrics/plots/operating_reliability.csv: accuracy
+      x_label: confidence (largest class probability)
+      y_label: accuracy (report half of the stream)
+  - metrics/plots/metrics_vs_members.png:
           cache: false
       - metrics/plots/lc_probability_vs_ttlc.png:
           cache: false
@@ -508,8 +536,75 @@ stages:
           cache: false
       - metrics/fidelity.json:
           cache: false
+  operating:
+    cmd: python -m stages.operating --models models --raw data/raw --windows data/windows --metrics metrics/operating.json --details metrics/details/operating.json --plots metrics/plots --params params.yaml
+    deps:
+      - data/params.ok
+      - requirements.lock
+      - stages/operating.py
+      - stages/_common.py
+      - src/laneintent/experiments/parallel.py
+      - src/laneintent/processes.py
+      - src/laneintent/artifacts.py
+      - src/laneintent/headline.py
+      - src/laneintent/config
+      - src/laneintent/errors.py
+      - src/laneintent/predictor.py
+      - src/laneintent/experiments/operating_point.py
+      - src/laneintent/experiments/transfer.py
+      - src/laneintent/experiments/ae_svm.py
+      - src/laneintent/evaluation/operating.py
+      - src/laneintent/evaluation/events.py
+      - src/laneintent/evaluation/metrics.py
+      - src/laneintent/evaluation/summary.py
+      - src/laneintent/evaluation/fidelity/intervals.py
+      - src/laneintent/evaluation/fidelity/lane_changes.py
+      - src/laneintent/evaluation/fidelity/lateral.py
+      - src/laneintent/evaluation/fidelity/windows.py
+      - src/laneintent/live/events.py
+      - src/laneintent/data/labels.py
+      - src/laneintent/data/lanechanges.py
+      - src/laneintent/data/noise.py
+      - src/laneintent/data/reference/__init__.py
+      - src/laneintent/data/schema.py
+      - src/laneintent/data/sites.py
+      - src/laneintent/data/sources/__init__.py
+      - src/laneintent/data/split.py
+      - src/laneintent/data/windows
+      - src/laneintent/models/archive.py
+      - src/laneintent/models/autoencoder.py
+      - src/laneintent/models/encoder.py
+      - src/laneintent/models/ensemble.py
+      - src/laneintent/models/linear_scorer.py
+      - src/laneintent/models/prior.py
+      - src/laneintent/models/scaling.py
+      - src/laneintent/models/svm.py
+      - src/laneintent/models/training.py
+      - models/ae
+      - models/mcbe
+      - data/raw
+      - data/windows
+    params:
+      - base.seed
+      - base.sites
+      - transfer.sample
+      - live.threshold
+      - live.consecutive_steps
+      - operating
+    outs:
+      - metrics/details/operating.json:
+          cache: false
+      - metrics/plots/operating_curve_simulated.csv:
+          cache: false
+      - metrics/plots/operating_curve_real.csv:
+          cache: false
+      - metrics/plots/operating_reliability.csv:
+          cache: false
+    metrics:
+      - metrics/operating.json:
+          cache: false
   live:
-    cmd: python -m stages.live --models models --metrics metrics/live.json --details metrics/details/live.json --plots metrics/plots --timings data/timings/live.json --params params.yaml
+    cmd: python -m stages.live --models models --operating metrics/details/operating.json --metrics metrics/live.json --details metrics/details/live.json --plots metrics/plots --timings data/timings/live.json --params params.yaml
     deps:
       - data/params.ok
       - requirements.lock
@@ -545,6 +640,7 @@ stages:
       - src/laneintent/data/windows
       - src/laneintent/evaluation/events.py
       - src/laneintent/evaluation/metrics.py
+      - src/laneintent/evaluation/operating.py
       - src/laneintent/experiments/ae_svm.py
       - src/laneintent/models/archive.py
       - src/laneintent/models/autoencoder.py
@@ -557,6 +653,7 @@ stages:
       - src/laneintent/models/training.py
       - models/ae
       - models/mcbe
+      - metrics/details/operating.json
     params:
       - base.seed
       - download.sim.duration_s
@@ -596,8 +693,12 @@ stages:
       - download.sim.noise_amplitude_max
       - download.sim.noise_moves_lanes
       - live
+      - operating.thresholds
+      - operating.consecutive_steps
     outs:
       - metrics/details/live.json:
+          cache: false
+      - metrics/plots/live_operating_curve.csv:
           cache: false
       - metrics/plots/live_lead_time.png:
           cache: false
@@ -687,6 +788,34 @@ plots:
         metrics/plots/live_lead_time.csv: lead_s
       x_label: lane changes
       y_label: lead time (s)
+  - Operating curve, simulated test stream (tuning and report halves):
+      template: .dvc/plots/operating_curve.json
+      x: false_alarms_per_vehicle_hour
+      y:
+        metrics/plots/operating_curve_simulated.csv: announced_lead_ge_1s
+      x_label: false alarms per vehicle-hour (symmetric log scale)
+      y_label: share of lane changes announced >= 1 s ahead
+  - Operating curve, real US-101 sample:
+      template: .dvc/plots/operating_curve.json
+      x: false_alarms_per_vehicle_hour
+      y:
+        metrics/plots/operating_curve_real.csv: announced_lead_ge_1s
+      x_label: false alarms per vehicle-hour (symmetric log scale)
+      y_label: share of lane changes announced >= 1 s ahead
+  - Operating curve, live loop:
+      template: .dvc/plots/operating_curve.json
+      x: false_alarms_per_vehicle_hour
+      y:
+        metrics/plots/live_operating_curve.csv: announced_lead_ge_1s
+      x_label: false alarms per vehicle-hour (symmetric log scale)
+      y_label: share of lane changes announced >= 1 s ahead
+  - Reliability on the simulated stream, by prior:
+      template: .dvc/plots/reliability_by_prior.json
+      x: confidence
+      y:
+        metrics/plots/operating_reliability.csv: accuracy
+      x_label: confidence (largest class probability)
+      y_label: accuracy (report half of the stream)
   - metrics/plots/metrics_vs_members.png
   - metrics/plots/lc_probability_vs_ttlc.png
   - metrics/plots/confusion.png

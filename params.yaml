@@ -277,3 +277,32 @@ live:                         # the predictor inside a running SUMO scene (lanei
   bootstrap_resamples: 1000   # vehicle bootstrap of the lead-time intervals
   bootstrap_level: 0.95
   threads: 1                  # torch/BLAS threads of the loop (latency on one core)
+  decision: chosen            # chosen (operating's point) | fixed (threshold, steps above)
+
+operating:                    # the default operating point of the stream decision
+  vehicle_share: 0.2          # seeded share of simulated test vehicles, every window scored
+  thresholds:                 # announcer thresholds swept (balanced probabilities)
+  - 0.5
+  - 0.7
+  - 0.8
+  - 0.85
+  - 0.88
+  - 0.9
+  - 0.91
+  - 0.92
+  - 0.925
+  - 0.93
+  - 0.935
+  - 0.94
+  - 0.945
+  consecutive_steps:          # numbers of consecutive 0.1 s steps swept
+  - 1
+  - 3
+  - 5
+  - 10
+  - 20
+  lead_s: 1.0                 # target: most lane changes announced at least this early (s) ...
+  max_false_alarms_per_vehicle_hour: 10.0  # ... with at most this many false alarms
+  bootstrap_resamples: 1000   # vehicle bootstrap of the report half's intervals
+  bootstrap_level: 0.95
+  calibration_bins: 10        # equal-width confidence bins of the reliability diagrams

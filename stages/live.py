@@ -3,11 +3,15 @@
 Runs ``live.duration_s`` of recording ``live.recording`` of ``live.site`` exactly as
 ``download.source = sim`` simulates it (``download.sim``, ``base.seed``), step by step through
 libsumo, scoring every vehicle with a full history at every step with the models of ``train_ae``
-/ ``train_mcbe`` (:mod:`laneintent.live`). Writes ``metrics/details/live.json`` (vehicles and
-latency per step, lane changes seen and announced, lead times with bootstrap intervals, false
-alarms per vehicle-hour), its headline without clocks ``metrics/live.json``, and the lead-time
-histogram as DVC plot data and PNG. With ``--timings`` the latencies go to that file instead
-(the pipeline's ``data/timings/live.json``, outside every tracked output).
+/ ``train_mcbe`` (:mod:`laneintent.live`). Announces at the point ``live.decision`` names:
+``chosen``, the ``operating`` stage's (read from its ``metrics/details/operating.json``), or
+``fixed``, ``live.threshold`` / ``live.consecutive_steps``; the fixed point is replayed over the
+same recorded probabilities and reported beside (``fixed``), and so is every point of
+``operating``'s grid (``curve``, also as DVC plot data). Writes ``metrics/details/live.json``
+(vehicles and latency per step, lane changes seen and announced, lead times with bootstrap
+intervals, false alarms per vehicle-hour), its headline without clocks ``metrics/live.json``,
+and the lead-time histogram as DVC plot data and PNG. With ``--timings`` the latencies go to
+that file instead (the pipeline's ``data/timings/live.json``, outside every tracked output).
 """
 
 from __future__ import annotations
@@ -25,6 +29,9 @@ app = typer.Typer(add_completion=False, help=__doc__)
 @app.command()
 def main(
     models: Path = typer.Option(Path("models"), help="Directory with ae/ and mcbe/."),
+    operating: Path = typer.Option(
+        Path("metrics/details/operating.json"),
+        help="The operating stage's details: the chosen point (live.decision = chosen)."),
     metrics: Path = typer.Option(Path("metrics/live.json"),
                                  help="Headline figures (JSON, the DVC metric)."),
     details: Path = typer.Option(Path("metrics/details/live.json"),
@@ -38,21 +45,38 @@ def main(
 
     def run() -> None:
         # Imported once the arguments are checked: a usage error comes without waiting.
+        import dataclasses
+
         from laneintent.artifacts import write_json
         from laneintent.data.sites import sim_geometry
+        from laneintent.evaluation.operating import (
+            CURVE_COLUMNS,
+            chosen_point,
+            curve_rows,
+            write_rows,
+        )
         from laneintent.headline import write_metrics
         from laneintent.live.loop import live_metrics, run_scene
         from laneintent.live.plots import write_histogram_csv, write_histogram_png
         from laneintent.predictor import Predictor
 
         pin_torch_threads()
-        base, download, config = stage_configs(params, "base", "download", "live")
+        base, download, config, grid = stage_configs(params, "base", "download", "live",
+                                                     "operating")
         predictor = Predictor.load(models)
+        fixed = (config.threshold, config.consecutive_steps)
+        if config.decision == "chosen":
+            threshold, steps = chosen_point(operating)
+            config = dataclasses.replace(config, threshold=threshold, consecutive_steps=steps)
         with tempfile.TemporaryDirectory(prefix="laneintent-live-") as workdir:
             live_run = run_scene(predictor, download.sim, config, seed=base.seed,
                                  workdir=Path(workdir), progress=True)
-        result, histogram = live_metrics(live_run, sim_geometry(config.site), predictor,
-                                         config, base.seed)
+        result, histogram = live_metrics(
+            live_run, sim_geometry(config.site), predictor, config, base.seed,
+            decision=config.decision, fixed=fixed,
+            curve=(grid.thresholds, grid.consecutive_steps))
+        write_rows(curve_rows(result["curve"], "live"), CURVE_COLUMNS,
+                   plots / "live_operating_curve.csv")
         write_histogram_csv(histogram, plots / "live_lead_time.csv")
         write_histogram_png(histogram, result, plots / "live_lead_time.png")
         latency = result["latency"]
@@ -62,7 +86,9 @@ def main(
             write_json({"latency": latency}, timings)
         write_metrics("live", result, metrics, details)
         events = result["events"]
-        typer.echo(f"live: {result['steps']} steps, {result['vehicles_per_step']['mean']} "
+        typer.echo(f"live: at {config.threshold} for {config.consecutive_steps} steps "
+                   f"({config.decision}); {result['steps']} steps, "
+                   f"{result['vehicles_per_step']['mean']} "
                    f"vehicles/step; loop p99 {latency['loop']['p99_ms']} ms, predict p99 "
                    f"{latency['predict']['p99_ms']} ms; {events['lane_changes_announced']}/"
                    f"{events['lane_changes_scored']} changes announced, median lead "

@@ -10,7 +10,8 @@ with vehicle-bootstrap intervals. Under each prior: ``balanced`` (the probabilit
 the paper's) and ``data`` (re-weighted to the training windows' class shares,
 :mod:`laneintent.models.prior`).
 
-Sources:
+The streams are built by :mod:`laneintent.experiments.operating_point` (the ``operating``
+stage's code), here over every simulated test vehicle. Sources:
 
 ``real``
     The real NGSIM US-101 reference sample (:mod:`laneintent.data.reference`), every window of
@@ -33,26 +34,23 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pyarrow.compute as pc
-import pyarrow.parquet as pq
 import typer
 import yaml
 
 from laneintent.artifacts import atomic_path, write_json
-from laneintent.config import SECTIONS, PreprocessConfig, parse_section
-from laneintent.data.reference import load_reference_sample, reference_geometry
-from laneintent.data.sites import sim_geometry
-from laneintent.data.windows.extract import extract_windows
-from laneintent.data.windows.io import read_trajectories
+from laneintent.config import SECTIONS, parse_section
 from laneintent.evaluation.operating import WindowStream, best_point, operating_curve
-from laneintent.experiments.transfer import reference_windows
+from laneintent.experiments.operating_point import (
+    real_stream,
+    simulated_stream,
+    test_vehicle_keys,
+)
 from laneintent.predictor import Predictor
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_THRESHOLDS = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.85, 0.9, 0.95]
 DEFAULT_STEPS = [1, 2, 3, 5]
 PRIORS = ("balanced", "data")
-CHUNK = 65536
 
 app = typer.Typer(add_completion=False, help=__doc__)
 
@@ -65,67 +63,17 @@ def shown_path(path: Path) -> str:
             else f"{path.name} (outside the repository)")
 
 
-def stream_config(preprocess: PreprocessConfig) -> PreprocessConfig:
-    """``preprocess`` with one window per frame of every vehicle (a stream)."""
-    return dataclasses.replace(preprocess, lk_keep=1.0, lk_stride_frames=1, lc_stride_frames=1)
-
-
-def real_stream(predictor: Predictor, seed: int, sample: str | None) -> dict[str, object]:
-    """Balanced probabilities of every window of the real sample, with its identifiers."""
-    windows = reference_windows(load_reference_sample(sample).table, reference_geometry(),
-                                stream_config(predictor.preprocess), seed)
-    proba = np.concatenate([predictor.predict_windows(windows.sequences[i:i + CHUNK],
-                                                      windows.static[i:i + CHUNK])
-                            for i in range(0, len(windows), CHUNK)])
-    return {"vehicle": windows.vehicles, "frame": windows.frames, "label": windows.labels,
-            "ttlc": windows.ttlc, "proba": proba}
-
-
-def simulated_stream(predictor: Predictor, raw: Path, windows: Path, sites: tuple[str, ...],
-                     seed: int) -> dict[str, object]:
-    """Balanced probabilities of every window of the simulated test vehicles."""
-    config = stream_config(predictor.preprocess)
-    parts: dict[str, list[np.ndarray]] = {k: [] for k in ("vehicle", "frame", "label", "ttlc",
-                                                          "proba")}
-    for site in sites:
-        meta = pq.read_table(windows / f"{site}.parquet",
-                             columns=["recording", "vehicle_id", "split"])
-        meta = meta.filter(pc.equal(meta["split"], "test"))
-        geometry = sim_geometry(site)
-        for path in sorted((raw / site).glob("*.parquet")):
-            recording = extract_windows(read_trajectories(path, geometry), geometry, config,
-                                        seed)
-            index, labelled = recording.index, recording.labelled
-            mine = meta.filter(pc.equal(meta["recording"], index.recording))
-            test_ids = np.unique(mine["vehicle_id"].to_numpy())
-            vehicle = index.vehicle[labelled.rows]
-            keep = np.isin(vehicle, test_ids)
-            vehicle, frame = vehicle[keep], index.frame[labelled.rows][keep]
-            proba = [predictor.predict_vehicle(index, vehicle[i:i + CHUNK], frame[i:i + CHUNK])
-                     for i in range(0, len(vehicle), CHUNK)]
-            parts["vehicle"].append(np.char.add(f"{site}/{index.recording}/",
-                                                vehicle.astype(str)))
-            parts["frame"].append(frame)
-            parts["label"].append(labelled.label_code[keep])
-            parts["ttlc"].append(labelled.ttlc[keep])
-            parts["proba"].append(np.concatenate(proba) if proba else np.zeros((0, 3)))
-            typer.echo(f"simulated {site}/{index.recording}: {keep.sum()} test windows",
-                       err=True)
-    return {k: np.concatenate(v) for k, v in parts.items()}
-
-
-def curves(scored: dict, predictor: Predictor, thresholds: list[float], steps: list[int],
-           options: dict, max_fa: float) -> dict[str, object]:
+def curves(scored: WindowStream, predictor: Predictor, thresholds: list[float],
+           steps: list[int], options: dict, max_fa: float) -> dict[str, object]:
     """The curve and its headline points under each prior."""
     result: dict[str, object] = {
-        "windows": int(len(scored["label"])),
-        "vehicles": int(len(np.unique(scored["vehicle"]))),
-        "class_counts": np.bincount(np.asarray(scored["label"], dtype=np.int64),
+        "windows": len(scored),
+        "vehicles": int(len(np.unique(scored.vehicle))),
+        "class_counts": np.bincount(np.asarray(scored.label, dtype=np.int64),
                                     minlength=3).tolist()}
     for prior in PRIORS:
-        proba = predictor.ensemble.correct(scored["proba"], prior)
-        stream = WindowStream(scored["vehicle"], scored["frame"], scored["label"],
-                              scored["ttlc"], proba)
+        proba = predictor.ensemble.correct(np.asarray(scored.proba), prior)
+        stream = dataclasses.replace(scored, proba=proba)
         points = operating_curve(stream, thresholds, steps, **options)
         result[prior] = {
             "points": points,
@@ -221,9 +169,10 @@ def main(
     elif missing:
         sources["simulated"] = f"not run: {', '.join(map(shown_path, missing))} missing"
     else:
-        sources["simulated"] = curves(simulated_stream(predictor, raw, windows, base.sites,
-                                                       base.seed),
-                                      predictor, thresholds, steps, options, max_fa)
+        vehicles = test_vehicle_keys(windows, base.sites)
+        stream = simulated_stream(predictor, raw, base.sites, vehicles, base.seed,
+                                  echo=lambda line: typer.echo(line, err=True))
+        sources["simulated"] = curves(stream, predictor, thresholds, steps, options, max_fa)
     write_json({"models": shown_path(models), "note": note, "seed": base.seed,
                 "training_prior": predictor.ensemble.training_prior_.round(6).tolist(),
                 "data_prior": predictor.ensemble.data_prior_.round(6).tolist(),

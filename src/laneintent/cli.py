@@ -347,8 +347,14 @@ def live(
     duration: float = typer.Option(120.0, help="Simulated seconds after the warm-up."),
     seed: int = typer.Option(0, help="base.seed of the simulation (as download uses it)."),
     out: Path = typer.Option(Path("live"), help="Output directory."),
-    threshold: float = typer.Option(0.5, help="Announce a side at this probability ..."),
-    steps: int = typer.Option(3, help="... reached on this many consecutive 0.1 s steps."),
+    threshold: float | None = typer.Option(
+        None, help="Announce a side at this probability ... [default: 0.5, or --operating's]"),
+    steps: int | None = typer.Option(
+        None, help="... reached on this many consecutive 0.1 s steps. [default: 3, or "
+        "--operating's]"),
+    operating: Path | None = typer.Option(
+        None, help="Take the point from the operating stage's details "
+        "(metrics/details/operating.json); --threshold / --steps still win."),
     threads: int = typer.Option(1, help="torch / BLAS threads of the loop."),
     replay: Path | None = typer.Option(
         None, help="Replay a recorded trajectory Parquet (one recording) instead of SUMO."),
@@ -382,6 +388,13 @@ def live(
         smoothing = _input_smoothing(input_smoothing, smoothing_window, smoothing_order,
                                      window_file=False)
         _check_prior(prior)
+        chosen = None
+        if operating is not None:
+            from laneintent.evaluation.operating import chosen_point
+
+            chosen = chosen_point(operating)
+        threshold = threshold if threshold is not None else (chosen[0] if chosen else 0.5)
+        steps = steps if steps is not None else (chosen[1] if chosen else 3)
         _live(models, site, recording, duration, seed, out, threshold, steps, threads, replay,
               geometry, animate, animate_start, animate_seconds, bootstrap, smoothing, prior)
     except LaneintentError as exc:

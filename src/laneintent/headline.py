@@ -61,6 +61,23 @@ HEADLINE_KEYS: Mapping[str, tuple[str, ...]] = {
                                   "false_alarms_per_vehicle_hour")),
         "events.announced_lead_ge.*",
         "events.bootstrap.median_lead_s.low", "events.bootstrap.median_lead_s.high",
+        "decision.threshold", "decision.consecutive_steps",
+        *(f"events.bootstrap.{k}.{b}" for k in ("false_alarms_per_vehicle_hour",
+                                                "announced_lead_ge_1s") for b in ("low", "high")),
+        "fixed.events.false_alarms_per_vehicle_hour", "fixed.events.announced_lead_ge.*",
+        *(f"fixed.events.bootstrap.{k}.{b}" for k in ("false_alarms_per_vehicle_hour",
+                                                      "announced_lead_ge_1s")
+          for b in ("low", "high")),
+    ),
+    "operating": (
+        "chosen.threshold", "chosen.consecutive_steps", "chosen.target_reached",
+        "report.chosen.false_alarms_per_vehicle_hour", "report.chosen.announced_lead_ge.*",
+        *(f"report.chosen.bootstrap.{k}.{b}" for k in ("false_alarms_per_vehicle_hour",
+                                                       "announced_lead_ge_1s")
+          for b in ("low", "high")),
+        "report.fixed.false_alarms_per_vehicle_hour", "report.fixed.announced_lead_ge.1s",
+        "real.chosen.false_alarms_per_vehicle_hour", "real.chosen.announced_lead_ge.1s",
+        *(f"calibration.{prior}.ece" for prior in ("balanced", "data", "stream")),
     ),
 }
 """Per metrics file (by stage output name), the dotted key paths of its headline."""

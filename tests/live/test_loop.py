@@ -3,6 +3,7 @@ measures of ``preprocess``'s labelled windows of the same recording, scored offl
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import json
 from pathlib import Path
@@ -131,6 +132,29 @@ def test_live_metrics_of_the_tiny_scene(live_run: LiveRun, predictor: Predictor)
     assert events["vehicle_hours"] == pytest.approx(result["windows_scored"] * 0.1 / 3600,
                                                     abs=1e-6)
     json.dumps(result)  # plain JSON types only
+
+
+def test_the_replayed_fixed_point_is_what_a_live_run_at_that_point_reports(
+        live_run: LiveRun, tiny_scene, predictor: Predictor) -> None:
+    at_fixed = dataclasses.replace(CONFIG, threshold=0.2, consecutive_steps=1)
+    run = run_steps(((rows, 0.0) for rows in tiny_scene.steps), predictor, GEOMETRY, at_fixed,
+                    site="us101", recording="0820am-0835am")
+    direct, _ = live_metrics(run, GEOMETRY, predictor, at_fixed, seed=0)
+    result, _ = live_metrics(live_run, GEOMETRY, predictor, CONFIG, seed=0, decision="chosen",
+                             fixed=(0.2, 1), curve=((0.15, 0.2), (1, 2)))
+    assert direct["events"]["announcements"] > 0
+    assert direct["events"]["announcements"] != result["events"]["announcements"]
+    assert result["fixed"] == {"threshold": 0.2, "consecutive_steps": 1,
+                               "events": direct["events"]}
+    assert "false_alarms_per_vehicle_hour" in direct["events"]["bootstrap"]
+    assert result["decision"] == {"source": "chosen", "threshold": 0.15,
+                                  "consecutive_steps": 2}
+    # The curve: thresholds innermost; its points are the runs' figures without intervals.
+    curve = {(p["threshold"], p["consecutive_steps"]): p for p in result["curve"]}
+    assert list(curve) == [(0.15, 1), (0.2, 1), (0.15, 2), (0.2, 2)]
+    for point, events in (((0.2, 1), direct["events"]), ((0.15, 2), result["events"])):
+        assert curve[point] == {"threshold": point[0], "consecutive_steps": point[1],
+                                **{k: v for k, v in events.items() if k != "bootstrap"}}
 
 
 def test_a_replayed_recording_gives_the_live_runs_predictions(

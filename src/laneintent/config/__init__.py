@@ -10,7 +10,7 @@ Everything is imported from here; the submodules are :mod:`~laneintent.config.va
 parser), :mod:`~laneintent.config.data` (``download``, ``preprocess``),
 :mod:`~laneintent.config.models` (``train_ae``, ``mcbe``, ``baselines``),
 :mod:`~laneintent.config.evaluation` (``evaluate``, ``generalize``, ``transfer``),
-:mod:`~laneintent.config.live` (``live``) and
+:mod:`~laneintent.config.live` (``operating``, ``live``) and
 :mod:`~laneintent.config.sections` (``base`` and the table of sections).
 """
 
@@ -27,7 +27,7 @@ from laneintent.config.evaluation import (
     GeneralizeConfig,
     TransferConfig,
 )
-from laneintent.config.live import LiveConfig
+from laneintent.config.live import LiveConfig, OperatingConfig
 from laneintent.config.models import (
     AETrainConfig,
     AutoencoderConfig,
@@ -66,6 +66,7 @@ __all__ = [
     "LiveConfig",
     "MCBEConfig",
     "MLPHeadConfig",
+    "OperatingConfig",
     "PerLearnerConfig",
     "PortalConfig",
     "PreprocessConfig",

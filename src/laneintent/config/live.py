@@ -1,4 +1,5 @@
-"""Config of the ``live`` stage: the predictor inside a running SUMO scene."""
+"""Config of the stream decision: the ``operating`` stage (where to decide) and the ``live``
+stage (the predictor inside a running SUMO scene)."""
 
 from __future__ import annotations
 
@@ -41,6 +42,7 @@ class LiveConfig:
     bootstrap_resamples: int = field(default=1000, metadata=limits(min=10, max=100000))
     bootstrap_level: float = field(default=0.95, metadata=limits(gt=0, lt=1))
     threads: int = field(default=1, metadata=limits(min=1, max=64))
+    decision: Literal["chosen", "fixed"] = "chosen"
 
     def __post_init__(self) -> None:
         if not self.lead_thresholds_s:
@@ -50,3 +52,41 @@ class LiveConfig:
     def recording_index(self) -> int:
         """Index of :attr:`recording` in the site's recordings (``download.sim`` lists)."""
         return LIVE_RECORDINGS.index(self.recording)
+
+
+@dataclass(frozen=True)
+class OperatingConfig:
+    """``operating`` stage: the default operating point of the stream decision.
+
+    Every window of a seeded ``vehicle_share`` of the simulated test vehicles is scored (a
+    stream, lane keeping included) and the vehicles are split in two halves. On the *tuning*
+    half the announcer (``live``'s rule) is replayed for every threshold of ``thresholds`` and
+    every number of ``consecutive_steps``; the chosen point has the highest share of lane
+    changes announced at least ``lead_s`` ahead with at most
+    ``max_false_alarms_per_vehicle_hour`` (the fewest false alarms when no point reaches
+    that). The *report* half measures it, beside ``live.threshold`` /
+    ``live.consecutive_steps``, with vehicle-bootstrap intervals (``bootstrap_resamples``,
+    ``bootstrap_level``); calibration under the priors uses ``calibration_bins``
+    equal-width confidence bins.
+    """
+
+    vehicle_share: float = field(default=0.2, metadata=limits(gt=0, max=1))
+    thresholds: tuple[float, ...] = field(
+        default=(0.5, 0.7, 0.8, 0.85, 0.88, 0.9, 0.91, 0.92, 0.925, 0.93, 0.935, 0.94, 0.945),
+        metadata=limits(gt=0, lt=1))
+    consecutive_steps: tuple[int, ...] = field(default=(1, 3, 5, 10, 20),
+                                               metadata=limits(min=1, max=100))
+    lead_s: float = field(default=1.0, metadata=limits(gt=0, max=20))
+    max_false_alarms_per_vehicle_hour: float = field(default=10.0, metadata=limits(min=0))
+    bootstrap_resamples: int = field(default=1000, metadata=limits(min=10, max=100000))
+    bootstrap_level: float = field(default=0.95, metadata=limits(gt=0, lt=1))
+    calibration_bins: int = field(default=10, metadata=limits(min=2, max=1000))
+
+    def __post_init__(self) -> None:
+        for name in ("thresholds", "consecutive_steps"):
+            values = getattr(self, name)
+            if not values:
+                raise ConfigError(f"params: operating.{name} = []: give at least one value")
+            if len(set(values)) != len(values):
+                raise ConfigError(f"params: operating.{name} = {list(values)}: a value "
+                                  "is listed twice")

@@ -10,7 +10,7 @@ from typing import Any, Literal
 
 from laneintent.config.data import DownloadConfig, PreprocessConfig
 from laneintent.config.evaluation import EvaluateConfig, GeneralizeConfig, TransferConfig
-from laneintent.config.live import LiveConfig
+from laneintent.config.live import LiveConfig, OperatingConfig
 from laneintent.config.models import AETrainConfig, BaselinesConfig, MCBEConfig
 from laneintent.config.validation import PERFORMANCE_ONLY, limits
 from laneintent.errors import ConfigError
@@ -48,6 +48,7 @@ SECTIONS: dict[str, type] = {
     "baselines": BaselinesConfig,
     "transfer": TransferConfig,
     "live": LiveConfig,
+    "operating": OperatingConfig,
 }
 """Every ``params.yaml`` section and its config class."""
 

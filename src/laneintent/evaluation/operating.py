@@ -27,19 +27,21 @@ rule to mean "consecutive 0.1 s steps" (``lk_stride_frames = lc_stride_frames = 
 
 from __future__ import annotations
 
+import csv
+import io
 from collections.abc import Sequence
 from dataclasses import dataclass
-from itertools import pairwise
+from pathlib import Path
 
 import numpy as np
 
-from laneintent.data.labels import LK
+from laneintent.artifacts import write_text
+from laneintent.data.labels import LCL, LCR, LK
 from laneintent.data.schema import FRAME_PERIOD_S
-from laneintent.evaluation.metrics import bootstrap_interval
-from laneintent.live.announcer import Announcer
 from laneintent.live.events import (
     Crossings,
     crossing_outcomes,
+    false_alarm_interval,
     find_episodes,
     lead_time_summary,
     match_episodes,
@@ -103,21 +105,38 @@ def stream_crossings(vehicle: np.ndarray, frame: np.ndarray, label: np.ndarray,
 
 def announce_stream(vehicle: np.ndarray, frame: np.ndarray, proba: np.ndarray,
                     threshold: float, consecutive_steps: int) -> np.ndarray:
-    """The live announcer's state ``(N,)`` for every window, replayed frame by frame.
+    """The live announcer's state ``(N,)`` for every window, as
+    :class:`~laneintent.live.announcer.Announcer` updated frame by frame gives it.
 
-    ``vehicle`` integer codes; at most one window per (vehicle, frame).
+    ``vehicle`` integer ids; at most one window per (vehicle, frame). Computed at once: per
+    vehicle and side the announcer's counter is the length of the run of consecutive frames
+    ending at the window with ``p >= threshold`` (a frame without a window ends a run).
     """
     vehicle = np.asarray(vehicle, dtype=np.int64)
     frame = np.asarray(frame, dtype=np.int64)
-    order = np.lexsort((vehicle, frame))
-    sorted_frames = frame[order]
-    bounds = np.flatnonzero(np.r_[True, sorted_frames[1:] != sorted_frames[:-1], True])
-    announcer = Announcer(threshold, consecutive_steps)
-    state = np.full(len(vehicle), LK, dtype=np.int8)
-    for start, stop in pairwise(bounds):
-        rows = order[start:stop]
-        state[rows] = announcer.update(int(sorted_frames[start]), vehicle[rows],
-                                       proba[rows])[0]
+    order = np.lexsort((frame, vehicle))
+    v, f = vehicle[order], frame[order]
+    sides = np.asarray(proba, dtype=float)[order][:, [LCL, LCR]]
+    above = sides >= threshold
+    n = len(v)
+    continued = np.zeros(n, dtype=bool)
+    continued[1:] = (v[1:] == v[:-1]) & (f[1:] == f[:-1] + 1)
+    position = np.arange(n)
+    count = np.zeros((n, 2), dtype=np.int64)
+    for side in range(2):
+        run_on = above[:, side]
+        # A run starts at an above window whose predecessor is not a continued above window.
+        start = run_on.copy()
+        start[1:] &= ~(continued[1:] & run_on[:-1])
+        first = np.maximum.accumulate(np.where(start, position, 0))
+        count[:, side] = np.where(run_on, position - first + 1, 0)
+    reached = count >= consecutive_steps
+    state_sorted = np.full(n, LK, dtype=np.int8)
+    left_wins = reached[:, 0] & (~reached[:, 1] | (sides[:, 0] >= sides[:, 1]))
+    state_sorted[reached[:, 1]] = LCR
+    state_sorted[left_wins] = LCL
+    state = np.empty(n, dtype=np.int8)
+    state[order] = state_sorted
     return state
 
 
@@ -130,7 +149,8 @@ def operating_point(stream: WindowStream, threshold: float, consecutive_steps: i
     Returns :func:`~laneintent.live.events.lead_time_summary`'s figures plus
     ``threshold``, ``consecutive_steps``, ``bootstrap.false_alarms_per_vehicle_hour``
     (vehicles resampled, seed ``seed + 7``) and ``false_alarms_per_vehicle_hour_upper``
-    (unresolved announcements counted as false alarms too).
+    (unresolved announcements counted as false alarms too). ``bootstrap_resamples = 0``: no
+    intervals (a curve's points, where only the figures are drawn).
     """
     codes = stream.codes()
     frame = np.asarray(stream.frame, dtype=np.int64)
@@ -149,16 +169,11 @@ def operating_point(stream: WindowStream, threshold: float, consecutive_steps: i
     summary = lead_time_summary(outcomes, len(crossings), matches, vehicle_hours,
                                 lead_thresholds_s, bootstrap_resamples=bootstrap_resamples,
                                 bootstrap_level=bootstrap_level, seed=seed)
-    false_alarm = ~matches.matched & matches.resolved
-    per_vehicle_alarms = np.bincount(episodes.vehicle[false_alarm], minlength=n_vehicles)
-    per_vehicle_hours = np.bincount(codes, minlength=n_vehicles) * FRAME_PERIOD_S / 3600.0
-    if n_vehicles:
-        rate = bootstrap_interval(
-            lambda w: float(np.sum(w * per_vehicle_alarms) / np.sum(w * per_vehicle_hours)),
-            np.arange(n_vehicles), n_resamples=bootstrap_resamples, level=bootstrap_level,
-            seed=seed + 7)
-        summary["bootstrap"]["false_alarms_per_vehicle_hour"] = {  # type: ignore[index]
-            "low": round(rate["low"], 3), "high": round(rate["high"], 3)}
+    if n_vehicles and bootstrap_resamples > 0:
+        summary["bootstrap"]["false_alarms_per_vehicle_hour"] = (  # type: ignore[index]
+            false_alarm_interval(episodes, matches, codes,
+                                 bootstrap_resamples=bootstrap_resamples,
+                                 bootstrap_level=bootstrap_level, seed=seed))
     # Unresolved episodes (the vehicle leaves within the horizon) are not counted as false
     # alarms, as in live; on short excerpts they can be many: counted as false, an upper bound.
     summary["false_alarms_per_vehicle_hour_upper"] = (
@@ -190,3 +205,49 @@ def best_point(points: Sequence[dict], *, max_false_alarms_per_vehicle_hour: flo
         return None
     return max(eligible, key=lambda p: (p["announced_lead_ge"][key],
                                         -p["false_alarms_per_vehicle_hour"]))
+
+
+CURVE_COLUMNS = ("source", "curve", "consecutive_steps", "threshold",
+                 "false_alarms_per_vehicle_hour", "announced_lead_ge_1s", "announced_lead_ge_2s")
+
+
+def write_rows(rows: Sequence[dict], columns: Sequence[str], path: Path) -> None:
+    """Plot rows as CSV (``None`` an empty cell), the header alone when there are none."""
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(columns), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    write_text(buffer.getvalue(), path)
+
+
+def curve_rows(points: Sequence[dict], source: str) -> list[dict[str, object]]:
+    """Plot rows of an operating curve: one per point, ``curve`` naming source and steps."""
+    return [{"source": source,
+             "curve": f"{source}, {p['consecutive_steps']} step"
+                      f"{'s' if p['consecutive_steps'] > 1 else ''}",
+             "consecutive_steps": p["consecutive_steps"], "threshold": p["threshold"],
+             "false_alarms_per_vehicle_hour": p["false_alarms_per_vehicle_hour"],
+             "announced_lead_ge_1s": p["announced_lead_ge"].get("1s"),
+             "announced_lead_ge_2s": p["announced_lead_ge"].get("2s")} for p in points]
+
+
+def chosen_point(path: Path) -> tuple[float, int]:
+    """``(threshold, consecutive_steps)`` of the point the ``operating`` stage chose, read from
+    its details file (``metrics/details/operating.json``, key ``chosen``)."""
+    import json
+
+    from laneintent.errors import DataError
+
+    try:
+        chosen = json.loads(Path(path).read_text())["chosen"]
+        threshold, steps = float(chosen["threshold"]), int(chosen["consecutive_steps"])
+    except FileNotFoundError:
+        raise DataError("no operating point (run the operating stage)", path=path) from None
+    except (ValueError, KeyError, TypeError) as exc:
+        raise DataError(f"not an operating stage's details file ({type(exc).__name__}: "
+                        f"{exc}); expected chosen.threshold and chosen.consecutive_steps",
+                        path=path) from None
+    if not (0 < threshold < 1) or steps < 1:
+        raise DataError(f"chosen point {threshold} / {steps} out of range (threshold in "
+                        "(0, 1), at least one step)", path=path)
+    return threshold, steps

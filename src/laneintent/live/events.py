@@ -191,11 +191,12 @@ def lead_time_summary(outcomes: EventOutcomes, n_crossings: int, matches: Episod
                       vehicle_hours: float, lead_thresholds_s: Sequence[float], *,
                       bootstrap_resamples: int, bootstrap_level: float,
                       seed: int) -> dict[str, object]:
-    """The event figures of ``metrics/live.json`` (lead times, shares, false alarms)."""
+    """The event figures of ``metrics/live.json`` (lead times, shares, false alarms);
+    ``bootstrap_resamples = 0`` leaves out the intervals (``bootstrap`` empty)."""
     announced = outcomes.first_flag_s > 0
     common = {"n_resamples": bootstrap_resamples, "level": bootstrap_level}
     intervals: dict[str, object] = {}
-    if len(outcomes):
+    if len(outcomes) and bootstrap_resamples > 0:
         intervals["median_lead_s"] = _interval(bootstrap_interval(
             lambda w: weighted_median(outcomes.first_flag_s, w), outcomes.vehicle,
             seed=seed, **common))
@@ -225,6 +226,28 @@ def lead_time_summary(outcomes: EventOutcomes, n_crossings: int, matches: Episod
                                                   if vehicle_hours > 0 else float("nan"), 3),
         "bootstrap": intervals,
     }
+
+
+def false_alarm_interval(episodes: Episodes, matches: EpisodeMatches, window_vehicle: np.ndarray,
+                         *, bootstrap_resamples: int, bootstrap_level: float,
+                         seed: int) -> dict[str, float | None]:
+    """Vehicle-bootstrap interval of false alarms per vehicle-hour.
+
+    ``window_vehicle`` ``(M,)``: the vehicle code ``0 … V-1`` of every scored window (0.1 s
+    of vehicle time each); episode vehicles are the same codes. A resample draws vehicles with
+    replacement and divides their false alarms by their hours (seed ``seed + 7``).
+    """
+    window_vehicle = np.asarray(window_vehicle, dtype=np.int64)
+    n_vehicles = int(window_vehicle.max(initial=-1)) + 1
+    if n_vehicles == 0:
+        return {"low": None, "high": None}
+    false_alarm = ~matches.matched & matches.resolved
+    alarms = np.bincount(episodes.vehicle[false_alarm], minlength=n_vehicles)[:n_vehicles]
+    hours = np.bincount(window_vehicle, minlength=n_vehicles) * STEP_S / 3600.0
+    rate = bootstrap_interval(lambda w: float(np.sum(w * alarms) / np.sum(w * hours)),
+                              np.arange(n_vehicles), n_resamples=bootstrap_resamples,
+                              level=bootstrap_level, seed=seed + 7)
+    return {"low": round(rate["low"], 3), "high": round(rate["high"], 3)}
 
 
 def lead_histogram(outcomes: EventOutcomes, bin_s: float,

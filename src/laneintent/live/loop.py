@@ -14,8 +14,9 @@ loop over any source of per-frame rows (a scene, or a recorded trajectory replay
 
 from __future__ import annotations
 
+import dataclasses
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,10 +35,14 @@ from laneintent.data.schema import (
 from laneintent.data.sites import RECORDINGS, SiteGeometry, sim_geometry
 from laneintent.data.sources.sim import RECORDING_START_MS, scene_command
 from laneintent.data.sources.sim_fcd import NO_HEADWAY_TIME_S, neighbours_in_lane
+from laneintent.evaluation.events import EventOutcomes
+from laneintent.evaluation.operating import announce_stream
 from laneintent.live.announcer import Announcer
 from laneintent.live.buffer import HistoryBuffer
 from laneintent.live.events import (
+    Crossings,
     crossing_outcomes,
+    false_alarm_interval,
     find_crossings,
     find_episodes,
     lead_histogram,
@@ -254,8 +259,6 @@ def run_scene(predictor: Predictor, sim: SimConfig, config: LiveConfig, *, seed:
     ``config.duration_s``; a longer run extends the recording's demand to that length.
     ``progress``: report the steps on stderr (:class:`laneintent.progress.Progress`).
     """
-    import dataclasses
-
     if config.duration_s > sim.duration_s:
         sim = dataclasses.replace(sim, duration_s=config.duration_s)
     index = config.recording_index
@@ -306,9 +309,41 @@ def _percentiles(values: list[float]) -> dict[str, float | None]:
             "max_ms": round(float(ms.max()), 3)}
 
 
+def _events(vehicle: np.ndarray, frame: np.ndarray, state: np.ndarray, crossings: Crossings,
+            last_tracked: np.ndarray, horizon: int, config: LiveConfig, seed: int,
+            resamples: int) -> tuple[dict[str, object], EventOutcomes]:
+    """The event figures of announcer states ``state`` of the scored windows (``vehicle``,
+    ``frame``), with the vehicle-bootstrap interval of false alarms per vehicle-hour."""
+    outcomes = crossing_outcomes(crossings, vehicle, frame, state, horizon)
+    episodes = find_episodes(vehicle, frame, state)
+    matches = match_episodes(episodes, crossings, last_tracked, horizon)
+    vehicle_hours = len(vehicle) * FRAME_PERIOD_S / 3600.0
+    events = lead_time_summary(outcomes, len(crossings), matches, vehicle_hours,
+                               config.lead_thresholds_s, bootstrap_resamples=resamples,
+                               bootstrap_level=config.bootstrap_level, seed=seed)
+    ids = np.unique(vehicle)
+    coded = dataclasses.replace(episodes, vehicle=np.searchsorted(ids, episodes.vehicle))
+    if resamples > 0:
+        events["bootstrap"]["false_alarms_per_vehicle_hour"] = false_alarm_interval(  # type: ignore
+            coded, matches, np.searchsorted(ids, vehicle), bootstrap_resamples=resamples,
+            bootstrap_level=config.bootstrap_level, seed=seed)
+    return events, outcomes
+
+
 def live_metrics(run: LiveRun, geometry: SiteGeometry, predictor: Predictor,
-                 config: LiveConfig, seed: int) -> tuple[dict[str, object], list[dict]]:
-    """``metrics/live.json`` and the lead-time histogram rows of a run."""
+                 config: LiveConfig, seed: int, *, decision: str = "fixed",
+                 fixed: tuple[float, int] | None = None,
+                 curve: tuple[Sequence[float], Sequence[int]] | None = None,
+                 ) -> tuple[dict[str, object], list[dict]]:
+    """``metrics/live.json`` and the lead-time histogram rows of a run.
+
+    ``decision`` names where the run's point (``config.threshold`` /
+    ``config.consecutive_steps``) came from. ``fixed``: a point ``(threshold,
+    consecutive_steps)`` replayed over the run's recorded probabilities and reported under
+    ``fixed`` (the announcer is deterministic, so this is what a run at that point announces);
+    ``curve``: ``(thresholds, consecutive_steps)`` replayed the same way, every pair, under
+    ``curve`` (without intervals).
+    """
     scored = run.scored()
     steps = run.steps
     vehicle = np.concatenate([s.vehicle_id for s in steps]) if steps else np.zeros(0, np.int64)
@@ -320,17 +355,30 @@ def live_metrics(run: LiveRun, geometry: SiteGeometry, predictor: Predictor,
     horizon = int(round(config.horizon_s / FRAME_PERIOD_S))
     crossings = find_crossings(vehicle, frame, lane, geometry.interim_lanes,
                                preprocess.min_dwell_frames)
-    outcomes = crossing_outcomes(crossings, scored["vehicle"], scored["frame"],
-                                 scored["state"], horizon)
-    episodes = find_episodes(scored["vehicle"], scored["frame"], scored["state"])
     last_tracked = np.zeros(int(vehicle.max(initial=0)) + 1, dtype=np.int64)
     np.maximum.at(last_tracked, vehicle, frame)
-    matches = match_episodes(episodes, crossings, last_tracked, horizon)
-    vehicle_hours = len(scored["vehicle"]) * FRAME_PERIOD_S / 3600.0
-    events = lead_time_summary(outcomes, len(crossings), matches, vehicle_hours,
-                               config.lead_thresholds_s,
-                               bootstrap_resamples=config.bootstrap_resamples,
-                               bootstrap_level=config.bootstrap_level, seed=seed)
+
+    def measured(state: np.ndarray, resamples: int) -> tuple[dict[str, object], EventOutcomes]:
+        return _events(scored["vehicle"], scored["frame"], state, crossings, last_tracked,
+                       horizon, config, seed, resamples)
+
+    events, outcomes = measured(scored["state"], config.bootstrap_resamples)
+    replayed: dict[str, object] = {}
+    if fixed is not None:
+        # The same recorded probabilities, announced at the fixed point (Announcer's rule).
+        fixed_events, _ = measured(announce_stream(scored["vehicle"], scored["frame"],
+                                                   scored["proba"], *fixed),
+                                   config.bootstrap_resamples)
+        replayed["fixed"] = {"threshold": float(fixed[0]), "consecutive_steps": int(fixed[1]),
+                             "events": fixed_events}
+    if curve is not None:
+        thresholds, steps = curve
+        replayed["curve"] = [
+            {"threshold": float(t), "consecutive_steps": int(k),
+             **{key: value for key, value in measured(
+                 announce_stream(scored["vehicle"], scored["frame"], scored["proba"], t, k),
+                 0)[0].items() if key != "bootstrap"}}
+            for k in steps for t in thresholds]
     timings = run.timings
     per_step = {
         "vehicles_per_step": {"mean": round(float(np.mean(timings["vehicles"])), 2)
@@ -355,6 +403,9 @@ def live_metrics(run: LiveRun, geometry: SiteGeometry, predictor: Predictor,
         "latency": latency,
         "threshold": config.threshold,
         "consecutive_steps": config.consecutive_steps,
+        "decision": {"source": decision, "threshold": config.threshold,
+                     "consecutive_steps": config.consecutive_steps},
         "events": events,
+        **replayed,
     }
     return result, lead_histogram(outcomes, config.histogram_bin_s, config.horizon_s)
