@@ -346,35 +346,7 @@ stages:
     outs:
       - metrics/details/evaluate.json:
           cache: false
-      - Operating curve, simulated test stream (tuning and report halves):
-      template: .dvc/plots/operating_curve.json
-      x: false_alarms_per_vehicle_hour
-      y:
-        metrics/plots/operating_curve_simulated.csv: announced_lead_ge_1s
-      x_label: false alarms per vehicle-hour (symmetric log scale)
-      y_label: share of lane changes announced >= 1 s ahead
-  - Operating curve, real US-101 sample:
-      template: .dvc/plots/operating_curve.json
-      x: false_alarms_per_vehicle_hour
-      y:
-        metrics/plots/operating_curve_real.csv: announced_lead_ge_1s
-      x_label: false alarms per vehicle-hour (symmetric log scale)
-      y_label: share of lane changes announced >= 1 s ahead
-  - Operating curve, live loop:
-      template: .dvc/plots/operating_curve.json
-      x: false_alarms_per_vehicle_hour
-      y:
-        metrics/plots/live_operating_curve.csv: announced_lead_ge_1s
-      x_label: false alarms per vehicle-hour (symmetric log scale)
-      y_label: share of lane changes announced >= 1 s ahead
-  - Reliability on the simulated stream, by prior:
-      template: .dvc/plots/reliability_by_prior.json
-      x: confidence
-      y:
-        metrics/plots/operating_reliability.csv: accuracy
-      x_label: confidence (largest class probability)
-      y_label: accuracy (report half of the stream)
-  - metrics/plots/metrics_vs_members.png:
+      - metrics/plots/metrics_vs_members.png:
           cache: false
       - metrics/plots/lc_probability_vs_ttlc.png:
           cache: false

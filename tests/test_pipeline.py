@@ -32,6 +32,7 @@ TINY = {
     "baselines": {"training": {"epochs": 2}, "encoder_training": {"epochs": 1},
                   "imbalance": {"encoder_windows": 500}},
     "live": {"duration_s": 10.0, "bootstrap_resamples": 50},
+    "operating": {"vehicle_share": 1.0, "bootstrap_resamples": 50},
 }
 
 
@@ -342,7 +343,7 @@ DECLARED_METRICS = (
     "metrics/download.json", "metrics/preprocess.json", "metrics/baselines.json",
     "metrics/imbalance.json", "metrics/train_ae/metrics.json", "metrics/train_mcbe.json",
     "metrics/evaluate.json", "metrics/generalize.json", "metrics/transfer.json",
-    "metrics/fidelity.json", "metrics/live.json")
+    "metrics/fidelity.json", "metrics/live.json", "metrics/operating.json")
 """Every file dvc.yaml declares as a metric: the stages' headlines (and DVCLive's summary)."""
 
 CLOCK_WORDS = ("latency", "seconds", "wall", "timing", "fit_s", "_ms", "elapsed", "clock")
@@ -419,7 +420,10 @@ def test_plots_show_each_figure_once_with_labelled_axes(repo: Path) -> None:
         "Mean predicted lane-change probability vs TTLC",
         "Lane-change probability vs TTLC, simulated test set vs real US-101",
         "Confusion matrix (balanced test set)", "Reliability (balanced test set)",
-        "Live loop, lead time of announced lane changes"])
+        "Live loop, lead time of announced lane changes",
+        "Operating curve, simulated test stream (tuning and report halves)",
+        "Operating curve, real US-101 sample", "Operating curve, live loop",
+        "Reliability on the simulated stream, by prior"])
     assert images == {f"metrics/plots/{name}.png" for name in (
         "metrics_vs_members", "lc_probability_vs_ttlc", "confusion", "reliability",
         "transfer_lc_probability_vs_ttlc", "fidelity", "fidelity_profile", "live_lead_time")}
