@@ -372,13 +372,13 @@ def live_metrics(run: LiveRun, geometry: SiteGeometry, predictor: Predictor,
         replayed["fixed"] = {"threshold": float(fixed[0]), "consecutive_steps": int(fixed[1]),
                              "events": fixed_events}
     if curve is not None:
-        thresholds, steps = curve
+        thresholds, grid_steps = curve
         replayed["curve"] = [
             {"threshold": float(t), "consecutive_steps": int(k),
              **{key: value for key, value in measured(
                  announce_stream(scored["vehicle"], scored["frame"], scored["proba"], t, k),
                  0)[0].items() if key != "bootstrap"}}
-            for k in steps for t in thresholds]
+            for k in grid_steps for t in thresholds]
     timings = run.timings
     per_step = {
         "vehicles_per_step": {"mean": round(float(np.mean(timings["vehicles"])), 2)
