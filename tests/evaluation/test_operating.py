@@ -103,3 +103,31 @@ def test_curve_order_and_best_point() -> None:
 def test_stream_shapes_are_checked() -> None:
     with pytest.raises(ValueError, match=r"proba must have shape \(2, 3\)"):
         WindowStream(np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros((2, 2)))
+
+
+def test_announce_stream_is_the_announcer_updated_frame_by_frame() -> None:
+    # Random probabilities of 30 vehicles over 200 frames with gaps (a gap resets a count):
+    # the vectorised replay must give the live Announcer's state at every window.
+    import itertools
+
+    from laneintent.live.announcer import Announcer
+
+    rng = np.random.default_rng(5)
+    vehicle = np.repeat(np.arange(30), 200)
+    frame = np.tile(np.arange(1, 201), 30)
+    keep = rng.random(len(vehicle)) > 0.1
+    vehicle, frame = vehicle[keep], frame[keep]
+    proba = rng.dirichlet([1.0, 1.0, 1.0], size=len(vehicle))
+    shuffle = rng.permutation(len(vehicle))
+    vehicle, frame, proba = vehicle[shuffle], frame[shuffle], proba[shuffle]
+    for threshold, k in ((0.4, 1), (0.5, 3), (0.3, 2), (0.6, 5)):
+        expected = np.full(len(vehicle), LK, dtype=np.int8)
+        announcer = Announcer(threshold, k)
+        order = np.lexsort((vehicle, frame))
+        bounds = np.flatnonzero(np.r_[True, np.diff(frame[order]) != 0, True])
+        for lo, hi in itertools.pairwise(bounds):
+            rows = order[lo:hi]
+            expected[rows] = announcer.update(int(frame[rows[0]]), vehicle[rows], proba[rows])[0]
+        state = announce_stream(vehicle, frame, proba, threshold, k)
+        assert (expected != LK).sum() > 0
+        np.testing.assert_array_equal(state, expected)
