@@ -251,8 +251,9 @@ def measure_operating_point(simulated: WindowStream, tuning: np.ndarray, report:
     for name, stream in sources.items():
         measured[name] = {label: operating_point(stream, *where, **options)  # type: ignore
                           for label, where in (("chosen", point), ("fixed", fixed))}
-        measured[name]["chosen_window_level"] = window_level(  # type: ignore[index]
-            stream, *point, options["horizon_frames"])
+        for label, where in (("chosen", point), ("fixed", fixed)):
+            measured[name][f"{label}_window_level"] = window_level(  # type: ignore[index]
+                stream, *where, options["horizon_frames"])
     if real is not None:
         curves["real"] = operating_curve(real, config.thresholds, config.consecutive_steps,
                                          **grid)
