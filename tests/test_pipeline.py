@@ -226,8 +226,8 @@ def test_the_documented_exp_show_view_fits_a_terminal(repo: Path) -> None:
     csv_rows = _run([sys.executable, "-m", "dvc", *args[1:], "--csv"], repo).stdout
     header = csv_rows.splitlines()[0].split(",")
     assert header == ["Experiment", "multiclass.accuracy", "summary.real.balanced_accuracy",
-                      "summary.real.lcr_recall", "events.false_alarms_per_vehicle_hour",
-                      "base.seed", "mcbe.n_estimators", "mcbe.encoder_placement"]
+                      "summary.real.lcr_recall", "base.seed", "mcbe.n_estimators",
+                      "mcbe.encoder_placement"]
     assert len(csv_rows.splitlines()) >= 3  # workspace, the commit and the experiment
     table = _run([sys.executable, "-m", "dvc", *args[1:], "--no-pager"], repo,
                  extra_env={"COLUMNS": "1000"}).stdout
