@@ -64,6 +64,13 @@ def figures(labels: np.ndarray, predicted: np.ndarray) -> dict[str, float | None
             "lk_false_alarm_rate": None if lk is None else 1.0 - lk}
 
 
+def excerpt_of(vehicles: np.ndarray, divisor: int) -> np.ndarray:
+    """Excerpt number ``(N,)`` of each window's vehicle key: the id after the last ``/`` (the
+    windows' keys are ``site/recording/id``) divided by ``divisor``, rounded down."""
+    ids = [int(str(key).rsplit("/", 1)[-1]) for key in np.asarray(vehicles)]
+    return np.asarray(ids, dtype=np.int64) // divisor
+
+
 def paired(before: list[dict], after: list[dict]) -> dict[str, dict]:
     """Per figure over the seeds: both means, the per-seed difference (seeds where both have
     the figure) and its mean with a 95 % t interval."""
@@ -139,7 +146,7 @@ def main(
             same_windows(windows, cells[seed][0], f"{role} seed {seed}")
     before = np.stack([baseline_cells[seed][1] for seed in seeds])
     after = np.stack([variant_cells[seed][1] for seed in seeds])
-    excerpt = np.asarray(windows.vehicles, dtype=np.int64) // excerpt_divisor
+    excerpt = excerpt_of(windows.vehicles, excerpt_divisor)
     table = fold_table(windows.labels, excerpt, before, after)
     write_json({"study": "leave-one-excerpt-out comparison of two configurations on the real "
                          "sample, variant - baseline paired by seed",

@@ -76,3 +76,8 @@ def test_a_change_that_hurts_lcr_in_most_folds_is_not_adopted(study):
         (1 / 3 + 1) / 2 - (1 + 0) / 2)
     assert table["decision"]["folds_lcr_recall_not_lower"] == 0
     assert table["decision"]["adopt"] is False
+
+
+def test_excerpts_from_the_windows_vehicle_keys(study):
+    keys = np.array(["us101/excerpt/2022", "us101/excerpt/2999", "us101/excerpt/29001", "16007"])
+    assert study.excerpt_of(keys, 1000).tolist() == [2, 2, 29, 16]
