@@ -28,7 +28,7 @@ from laneintent.config import OperatingConfig, PreprocessConfig
 from laneintent.data.labels import LK
 from laneintent.data.reference import load_reference_sample, reference_geometry
 from laneintent.data.schema import FRAME_PERIOD_S
-from laneintent.data.sites import sim_geometry
+from laneintent.data.sites import geometry_for_recording
 from laneintent.data.split import rng_for
 from laneintent.data.windows.extract import extract_windows
 from laneintent.data.windows.io import read_trajectories
@@ -117,8 +117,10 @@ def simulated_stream(predictor: Predictor, raw: Path, sites: Sequence[str], vehi
     parts: dict[str, list[np.ndarray]] = {k: [] for k in ("vehicle", "frame", "label", "ttlc",
                                                           "proba")}
     for site in sites:
-        geometry = sim_geometry(site)
         for path in sorted((raw / site).glob("*.parquet")):
+            # The recording's own geometry, as preprocess reads it: highD and NGSIM files
+            # are not laid out like the simulated sites.
+            geometry = geometry_for_recording(path)
             ids = np.array([int(k.rsplit("/", 1)[1]) for k in wanted
                             if k.startswith(f"{site}/{path.stem}/")], dtype=np.int64)
             if len(ids) == 0:
