@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 import typer
-from transfer_diff import by_seed, same_windows
+from transfer_diff import paired_predictions
 
 from laneintent.artifacts import write_json
 from laneintent.data.labels import CLASS_NAMES
@@ -134,18 +134,7 @@ def main(
     """Score both configurations' cells on the real sample; judge the change fold by fold."""
     started = time.perf_counter()
     sample = load_reference_sample()
-    baseline_cells = by_seed(baseline, sample, "baseline")
-    variant_cells = by_seed(variant, sample, "variant")
-    if set(baseline_cells) != set(variant_cells):
-        raise typer.BadParameter(f"baseline seeds {sorted(baseline_cells)} and variant seeds "
-                                 f"{sorted(variant_cells)} differ: the comparison is paired")
-    seeds = sorted(baseline_cells)
-    windows = baseline_cells[seeds[0]][0]
-    for role, cells in (("baseline", baseline_cells), ("variant", variant_cells)):
-        for seed in seeds:
-            same_windows(windows, cells[seed][0], f"{role} seed {seed}")
-    before = np.stack([baseline_cells[seed][1] for seed in seeds])
-    after = np.stack([variant_cells[seed][1] for seed in seeds])
+    seeds, windows, before, after = paired_predictions(baseline, variant, sample)
     excerpt = excerpt_of(windows.vehicles, excerpt_divisor)
     table = fold_table(windows.labels, excerpt, before, after)
     write_json({"study": "leave-one-excerpt-out comparison of two configurations on the real "

@@ -91,6 +91,24 @@ def same_windows(reference: WindowSet, other: WindowSet, cell: str) -> None:
                                  "pairing needs the same windows")
 
 
+def paired_predictions(baseline: list[Path], variant: list[Path], sample
+                       ) -> tuple[list[int], WindowSet, np.ndarray, np.ndarray]:
+    """Both configurations' cells scored on ``sample``, paired by seed: the seeds, the
+    (shared) windows and the predicted classes ``(S, N)`` of the baseline and the variant."""
+    baseline_cells = by_seed(baseline, sample, "baseline")
+    variant_cells = by_seed(variant, sample, "variant")
+    if set(baseline_cells) != set(variant_cells):
+        raise typer.BadParameter(f"baseline seeds {sorted(baseline_cells)} and variant seeds "
+                                 f"{sorted(variant_cells)} differ: the comparison is paired")
+    seeds = sorted(baseline_cells)
+    windows = baseline_cells[seeds[0]][0]
+    for role, cells in (("baseline", baseline_cells), ("variant", variant_cells)):
+        for seed in seeds:
+            same_windows(windows, cells[seed][0], f"{role} seed {seed}")
+    return (seeds, windows, np.stack([baseline_cells[seed][1] for seed in seeds]),
+            np.stack([variant_cells[seed][1] for seed in seeds]))
+
+
 @app.command()
 def main(
     baseline: list[Path] = typer.Option(..., help="A trained cell of the baseline "
@@ -102,18 +120,7 @@ def main(
     """Score both configurations' cells on the real sample; compare them slice by slice."""
     started = time.perf_counter()
     sample = load_reference_sample()
-    baseline_cells = by_seed(baseline, sample, "baseline")
-    variant_cells = by_seed(variant, sample, "variant")
-    if set(baseline_cells) != set(variant_cells):
-        raise typer.BadParameter(f"baseline seeds {sorted(baseline_cells)} and variant seeds "
-                                 f"{sorted(variant_cells)} differ: the comparison is paired")
-    seeds = sorted(baseline_cells)
-    windows = baseline_cells[seeds[0]][0]
-    for role, cells in (("baseline", baseline_cells), ("variant", variant_cells)):
-        for seed in seeds:
-            same_windows(windows, cells[seed][0], f"{role} seed {seed}")
-    before = np.stack([baseline_cells[seed][1] for seed in seeds])
-    after = np.stack([variant_cells[seed][1] for seed in seeds])
+    seeds, windows, before, after = paired_predictions(baseline, variant, sample)
     labels = windows.labels
     jump = last_step_jump(windows.sequences)
     slices = window_slices(labels, windows.ttlc, jump)
