@@ -135,6 +135,27 @@ def test_copies_and_clones() -> None:
     assert fresh.get_params() == encoder.get_params() and not hasattr(fresh, "encoder_")
 
 
+def test_the_saved_state_holds_no_wall_clock() -> None:
+    import skops.io as sio
+
+    from laneintent.models.archive import _canonical_skops  # what save_ensemble writes
+
+    sequences, static, _ = _windows()
+    X = flatten_windows(sequences, static)
+    encoder = SequenceEncoder(ARCHITECTURE, TRAINING, n_static=S, random_state=0).fit(X)
+    assert encoder.history_.seconds > 0  # the fit measured its own time ...
+    archives = []
+    for seconds in (1.5, 1234.5):  # ... which must not reach the archive
+        encoder.history_.seconds = seconds
+        assert "seconds" not in encoder.__getstate__()["history_"]
+        archives.append(_canonical_skops(sio.dumps(encoder)))
+    assert archives[0] == archives[1]
+    copied = copy.deepcopy(encoder)
+    assert copied.history_.seconds == 0.0
+    assert copied.history_.train_loss == encoder.history_.train_loss
+    assert encoder.history_.seconds == 1234.5  # the fitted object keeps its clock
+
+
 def _per_learner(n_jobs: int | None) -> MultiClassBalancingEnsemble:
     member = Pipeline([
         ("encoder", SequenceEncoder(ARCHITECTURE, TRAINING, n_static=S)),

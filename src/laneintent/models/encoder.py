@@ -319,7 +319,11 @@ class SequenceEncoder(TransformerMixin, BaseEstimator):
             scaler = state["scaler_"]
             state["scaler_"] = {"mean": scaler.mean.copy(), "scale": scaler.scale.copy()}
         if isinstance(state.get("history_"), TrainingHistory):
+            # Without the wall clock: a saved ensemble is a DVC output compared byte for byte
+            # (a per-learner member's clock made every run's archive differ); clocks go to
+            # data/timings. A loaded history has seconds 0.
             state["history_"] = state["history_"].to_dict()
+            del state["history_"]["seconds"]
         return state
 
     def __setstate__(self, state: Mapping[str, Any]) -> None:
