@@ -100,3 +100,73 @@ def test_bootstrap_resamples_vehicles_not_events() -> None:
     degenerate = event_bootstrap(one_vehicle, (1.0,), n_resamples=200, level=0.95, seed=1)
     assert degenerate["median_lead_s"]["low"] == degenerate["median_lead_s"]["high"] == 0.6
     assert degenerate["flagged_ttlc_ge_1s"]["low"] == 1.0
+
+
+def _one_event_per_vehicle(observed: list[float], first_flag: list[float]):
+    n = len(observed)
+    from laneintent.evaluation.events import EventOutcomes
+    return EventOutcomes(event=np.arange(n), vehicle=np.array([f"v{i}" for i in range(n)]),
+                         label=np.full(n, LCL), n_windows=np.ones(n, dtype=int),
+                         first_flag_s=np.array(first_flag, dtype=float),
+                         lead_s=np.array(first_flag, dtype=float),
+                         observed_s=np.array(observed, dtype=float))
+
+
+def test_weighted_median_of_zero_weights_only_is_nan() -> None:
+    # Zero multiplicities drop their values; with none left there is no median.
+    assert np.isnan(weighted_median(np.array([1.0, 2.0]), np.array([0.0, 0.0])))
+    assert weighted_median(np.array([1.0, 5.0, 9.0]), np.array([0.0, 1.0, 1.0])) == 7.0
+
+
+def test_event_summary_of_no_events_is_empty_without_warnings() -> None:
+    import warnings
+
+    empty = _one_event_per_vehicle([], [])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no "mean of empty slice" on the way
+        summary = event_summary(empty)
+    assert summary["n_events"] == 0
+    assert summary["mean_lead_s"] is None and summary["median_lead_s"] is None
+
+
+def test_event_bootstrap_of_one_event_and_of_none() -> None:
+    assert event_bootstrap(_one_event_per_vehicle([], []), (1.0,), n_resamples=10, level=0.9,
+                           seed=0) == {}
+    one = event_bootstrap(_one_event_per_vehicle([2.0], [1.5]), (1.0,), n_resamples=10,
+                          level=0.9, seed=0)
+    # One vehicle: every resample is the sample itself.
+    assert one["median_lead_s"]["low"] == one["median_lead_s"]["high"] == 1.5
+    assert one["flagged_ttlc_ge_1s"]["low"] == one["flagged_ttlc_ge_1s"]["high"] == 1.0
+
+
+def test_a_resample_without_an_eligible_event_counts_as_nothing_flagged() -> None:
+    # v0's change is observed from 2 s and flagged by then; v1's only from 0.5 s. A resample
+    # that draws v1 twice has no event eligible at 2 s: it counts 0, not nan, not 1. Such
+    # resamples are a quarter of all, so the 2.5 % quantile is 0 and the 97.5 % one is 1.
+    out = _one_event_per_vehicle([2.0, 0.5], [2.0, 0.5])
+    got = event_bootstrap(out, (2.0,), n_resamples=400, level=0.95, seed=1)
+    assert got["flagged_ttlc_ge_2s"]["low"] == 0.0 and got["flagged_ttlc_ge_2s"]["high"] == 1.0
+
+
+def test_each_threshold_draws_its_own_resamples_from_the_seed() -> None:
+    # The median lead uses seed, threshold k (in order) seed + 1 + k: one seed fans out.
+    from laneintent.evaluation.metrics import bootstrap_interval
+
+    out = _one_event_per_vehicle([0.5, 1.0, 2.0, 3.0, 1.5, 2.5], [0.2, 1.0, 0.0, 3.0, 1.5, 1.0])
+    thresholds = (1.0, 2.0, 3.0)
+    got = event_bootstrap(out, thresholds, n_resamples=50, level=0.8, seed=7)
+    for k, t in enumerate(thresholds):
+        expected = bootstrap_interval(
+            lambda w, t=t: (lambda v: 0.0 if np.isnan(v) else v)(flagged_share(out, t, w)),
+            out.vehicle, n_resamples=50, level=0.8, seed=7 + 1 + k)
+        assert got[f"flagged_ttlc_ge_{t:g}s"] == expected
+    assert got["median_lead_s"] == bootstrap_interval(
+        lambda w: weighted_median(out.lead_s, w), out.vehicle, n_resamples=50, level=0.8,
+        seed=7)
+
+
+def test_event_outcomes_of_lane_keeping_only_are_empty() -> None:
+    out = event_outcomes(np.array(["", ""]), np.array(["v1", "v2"]), np.array([LK, LK]),
+                         np.array([LCL, LK]), np.array([6.0, 6.0], dtype=np.float32))
+    assert len(out) == 0 and out.n_windows.tolist() == [] and out.vehicle.tolist() == []
+    assert event_summary(out)["n_events"] == 0
