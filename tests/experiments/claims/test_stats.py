@@ -48,3 +48,44 @@ def test_verdict_rejects_an_unknown_side() -> None:
         claims.verdict(0.1, 0.2, ">= 0")
     assert claims.verdict(-0.1, 0.0, "> 0") == "not shown"  # touching 0 is not beyond it
     assert claims.verdict(0.0, 0.3, "< 0") == "not shown"
+
+
+def test_verdicts_at_the_interval_boundaries() -> None:
+    from laneintent.experiments.claims.stats import target_verdict, verdict
+
+    # An interval that touches 0 contains it: not shown, on either side.
+    assert verdict(0.0, 1.0, "> 0") == "not shown"
+    assert verdict(-1.0, 0.0, "< 0") == "not shown"
+    assert verdict(0.001, 1.0, "> 0") == "holds" and verdict(-1.0, -0.001, "< 0") == "holds"
+    # Half an interval is no interval.
+    assert verdict(None, 0.5, "> 0") == "not shown" and verdict(0.5, None, "> 0") == "not shown"
+    assert target_verdict(None, 0.9, 0.8, ">=") == "not shown"
+    assert target_verdict(0.9, None, 0.8, "<=") == "not shown"
+    # The target itself counts as met; an interval ending on it is not a miss.
+    assert target_verdict(0.8, 0.9, 0.8, ">=") == "meets"
+    assert target_verdict(0.5, 0.8, 0.8, ">=") == "not shown"
+    assert target_verdict(0.5, 0.79, 0.8, ">=") == "misses"
+    assert target_verdict(0.01, 0.05, 0.05, "<=") == "meets"
+    assert target_verdict(0.05, 0.1, 0.05, "<=") == "not shown"
+    assert target_verdict(0.051, 0.1, 0.05, "<=") == "misses"
+
+
+def test_spearman_needs_equal_columns_and_three_bins() -> None:
+    from laneintent.experiments.claims.stats import spearman_ttlc
+
+    with pytest.raises(ValueError):
+        spearman_ttlc([0.1, 0.2, 0.3], [0.9, 0.8])
+    assert spearman_ttlc([0.1, 0.2, 0.3], [0.9, 0.8, 0.7]) == pytest.approx(-1.0)  # 3 is enough
+    assert spearman_ttlc([0.0, 0.5, 1.0], [0.9, 0.8, 0.85]) == pytest.approx(-0.5)  # ranges of 1
+    assert spearman_ttlc([1.0, 1.0, 1.0], [0.9, 0.8, 0.7]) is None  # a flat TTLC column
+
+
+def test_clopper_pearson_of_one_trial() -> None:
+    from laneintent.evaluation.fidelity.intervals import clopper_pearson
+
+    # One success in one trial: [(alpha / 2) ** (1 / n), 1] = [0.025, 1]; none: [0, 0.975].
+    low, high = clopper_pearson(1, 1)
+    assert low == pytest.approx(0.025) and high == 1.0
+    low, high = clopper_pearson(0, 1)
+    assert low == 0.0 and high == pytest.approx(0.975)
+    assert clopper_pearson(0, 0) is None
