@@ -405,7 +405,7 @@ def test_lk_false_alarm_rate_by_hand() -> None:
 
 def test_detection_area_between_refuses_curves_of_other_bins() -> None:
     curve = {"ttlc_s": [0.1, 0.2], "mean": [0.9, 0.8]}
-    with pytest.raises(ValueError, match="^the two detection curves have different TTLC bins$"):
+    with pytest.raises(ValueError, match=r"^the two detection curves have different TTLC bins$"):
         detection_area_between(curve, {"ttlc_s": [0.1, 0.3], "mean": [0.9, 0.8]})
     # Integer labels of the same bins are the same bins.
     assert detection_area_between({"ttlc_s": [1, 2], "mean": [0.9, 0.8]},
