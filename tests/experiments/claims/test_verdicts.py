@@ -108,3 +108,18 @@ def test_one_seed_has_no_interval_and_shows_nothing() -> None:
     markdown = claims.render_markdown(doc)
     assert "| (a) MCBE β = 5 beats β = 1: accuracy | > 0 | +0.010 | +0.010 | – | not shown |" \
         in markdown
+
+
+def test_the_paper_figures_and_the_level_of_every_claim() -> None:
+    # The paper's Table III (generalization) and Table II (ensemble size), as published:
+    # US-101 -> I-80 0.743 -> 0.765 with static features, I-80 -> US-101 0.758 -> 0.738;
+    # accuracy 0.833 -> 0.834 from 5 to 20 members.
+    doc = claims.compute_claims(claims.select_runs(seed_runs()))
+    assert doc["c_static_us101_to_i80"]["paper"] == pytest.approx(0.022, abs=1e-9)
+    assert doc["c_static_i80_to_us101"]["paper"] == pytest.approx(-0.020, abs=1e-9)
+    assert doc["a_mcbe20_vs_5_accuracy"]["paper"] == pytest.approx(0.001, abs=1e-9)
+    assert "0.833 → 0.834" in doc["a_mcbe20_vs_5_accuracy"]["paper_note"]
+    entries = [v for v in doc.values() if isinstance(v, dict) and "verdict" in v
+               and "values" in v]
+    assert len(entries) >= 10
+    assert all(entry["level"] == 0.95 for entry in entries)
