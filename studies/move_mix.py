@@ -68,9 +68,13 @@ def shares(moves: dict[str, int]) -> dict[str, object]:
 def recording_moves(raw: Path, span: tuple[float, float], min_dwell_frames: int) -> dict:
     """Summed move counts of every US-101 recording under ``raw/us101``."""
     site = raw / "us101"
+    recordings = sorted(site.glob("*.parquet"))
+    if not (site / "geometry.json").is_file() or not recordings:
+        raise typer.BadParameter(f"{site}: no US-101 recordings (*.parquet and geometry.json, "
+                                 "as download writes them)", param_hint="--raw")
     geometry = SiteGeometry.from_json(site / "geometry.json")
     counts: dict[str, int] = {}
-    for path in sorted(site.glob("*.parquet")):
+    for path in recordings:
         table = pq.read_table(path, columns=["vehicle_id", "frame", "lane_id", "local_y"])
         table = table.sort_by([("vehicle_id", "ascending"), ("frame", "ascending")])
         for move, n in table_moves(table, geometry.interim_lanes, min_dwell_frames,

@@ -169,6 +169,11 @@ def run_outside(mutant: str, test: str, mutants_dir: Path) -> int:
     return done.returncode
 
 
+def judged_on(entry: dict, where: dict[str, object]) -> bool:
+    """Whether a review was made on the mutant's current diff (else the code changed since)."""
+    return (entry["removed"], entry["added"]) == (where["removed"], where["added"])
+
+
 def categorise(status: str, where: dict[str, object], entry: dict | None,
                outside: tuple[int, int] | None = None) -> tuple[str, str | None]:
     """One mutant's category and, where a review was set aside, why.
@@ -181,7 +186,7 @@ def categorise(status: str, where: dict[str, object], entry: dict | None,
     category = TOOL_CATEGORY.get(status, "survived")
     if category != "survived" or status not in ("survived", "no tests") or entry is None:
         return category, None
-    if (entry["removed"], entry["added"]) != (where["removed"], where["added"]):
+    if not judged_on(entry, where):
         return "survived", "the recorded diff no longer matches the mutant (code changed)"
     if entry["category"] == "killed_outside":
         if outside is None:
@@ -277,9 +282,7 @@ def main(
     outside = {}
     for name in candidates:
         entry = classified.get(name)
-        if (entry and entry["category"] == "killed_outside"
-                and (entry["removed"], entry["added"])
-                == (locations[name]["removed"], locations[name]["added"])):
+        if entry and entry["category"] == "killed_outside" and judged_on(entry, locations[name]):
             outside[name] = (run_outside(name, entry["test"], ROOT / "mutants"),
                              run_outside("", entry["test"], ROOT / "mutants"))
     summary, category_of = summarise(statuses, locations, classified, outside)

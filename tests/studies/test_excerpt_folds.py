@@ -2,28 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from tests.studies.loader import load_study
+
 LCL, LK, LCR = 0, 1, 2
 
 
 @pytest.fixture(scope="module")
 def study():
-    sys.path.insert(0, str(ROOT / "studies"))  # it imports its sibling transfer_diff
-    try:
-        spec = importlib.util.spec_from_file_location("excerpt_folds",
-                                                      ROOT / "studies" / "excerpt_folds.py")
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-    finally:
-        sys.path.remove(str(ROOT / "studies"))
-    return module
+    return load_study("excerpt_folds")
 
 
 def test_figures_by_hand(study):

@@ -2,20 +2,14 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from tests.studies.loader import load_study
 
 
 @pytest.fixture(scope="module")
 def study():
-    spec = importlib.util.spec_from_file_location("move_mix", ROOT / "studies" / "move_mix.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_study("move_mix")
 
 
 def test_wilson_interval_by_hand(study) -> None:
@@ -40,3 +34,11 @@ def test_a_lane_number_containing_6_is_not_the_auxiliary_lane(study) -> None:
     # "16>15" is not a move of lane 6 (the check splits the move, it does not search digits).
     got = study.shares({"16>15": 1, "1>2": 1})
     assert got["auxiliary"] == 0.0 and got["merges_6_5"] == 0.0 and got["left"] == 0.5
+
+
+def test_a_directory_without_recordings_is_refused_naming_it(study, tmp_path) -> None:
+    import typer
+
+    (tmp_path / "us101").mkdir()
+    with pytest.raises(typer.BadParameter, match="us101: no US-101 recordings"):
+        study.recording_moves(tmp_path, (0.0, 287.1), 5)
