@@ -126,3 +126,96 @@ def test_balanced_test_set_cuts_only_lk_to_the_mean_lc_count() -> None:
     other = balanced_test_set(test, seed=0, purpose="another")
     assert not np.array_equal(other.sequences, balanced.sequences)
     assert set(np.unique(balanced.labels)) == {LCL, LK, LCR}
+
+
+def _per_learner(static: bool, warm_start: bool) -> MCBEConfig:
+    from dataclasses import replace
+
+    config = mcbe(encoder_placement="per_learner", static_features=static)
+    return replace(config, per_learner=replace(config.per_learner, warm_start=warm_start,
+                                               epochs=1, max_windows=150))
+
+
+def _svm_state(ensemble) -> list[np.ndarray]:
+    return [np.asarray(value) for member in ensemble.estimators_
+            for value in vars(member.named_steps["svm"]).values()
+            if isinstance(value, np.ndarray)]
+
+
+@pytest.mark.parametrize("from_static", [False, True])
+def test_refit_for_static_setting_equals_the_direct_fit_of_that_setting(
+        windows, autoencoder, tmp_path, from_static) -> None:
+    from laneintent.experiments.ae_svm import (
+        member_probabilities_of_settings,
+        refit_for_static_setting,
+    )
+    from laneintent.models.checkpoints import save_autoencoder
+
+    train, test = windows
+    checkpoint = tmp_path / "autoencoder.safetensors"
+    save_autoencoder(checkpoint, *autoencoder)
+    small = AETrainConfig(model=AE.model, training=replace_epochs(AE.training, 1))
+    source, target = _per_learner(from_static, True), _per_learner(not from_static, True)
+    fitted = fit_ensemble(train, source, small, None, seed=3, warm_start=checkpoint)
+    direct = fit_ensemble(train, target, small, None, seed=3, warm_start=checkpoint)
+    derived = refit_for_static_setting(fitted, train, target, small, checkpoint)
+
+    assert derived.n_features_in_ == direct.n_features_in_ == 720 + (7 if target.static_features
+                                                                     else 0)
+    for mine, theirs in zip(derived.estimators_, direct.estimators_, strict=True):
+        assert mine.get_params(deep=True)["svm__random_state"] == \
+            theirs.get_params(deep=True)["svm__random_state"]
+        assert mine.named_steps["encoder"].n_static == theirs.named_steps["encoder"].n_static
+        for a, b in zip(mine.named_steps["encoder"].encoder_.state_dict().values(),
+                        theirs.named_steps["encoder"].encoder_.state_dict().values(),
+                        strict=True):
+            assert torch.equal(a, b)
+    for a, b in zip(_svm_state(derived), _svm_state(direct), strict=True):
+        np.testing.assert_array_equal(a, b)
+    # Bit for bit, through the ensemble's own scoring and through the shared encodings.
+    expected = member_probabilities(direct, test, target, None)
+    np.testing.assert_array_equal(member_probabilities(derived, test, target, None), expected)
+    both = member_probabilities_of_settings([fitted, derived], test, [source, target])
+    np.testing.assert_array_equal(both[1], expected)
+    np.testing.assert_array_equal(both[0], member_probabilities(fitted, test, source, None))
+    # The static setting matters: the two settings' members score differently.
+    assert not np.array_equal(both[0], both[1])
+    # The fitted ensemble is left as it was.
+    assert fitted.n_features_in_ == 720 + (7 if from_static else 0)
+
+
+def test_member_probabilities_of_settings_scores_other_encoders_on_their_own(
+        windows, autoencoder, tmp_path) -> None:
+    from laneintent.experiments.ae_svm import member_probabilities_of_settings
+
+    train, test = windows
+    small = AETrainConfig(model=AE.model, training=replace_epochs(AE.training, 1))
+    plain, star = _per_learner(False, False), _per_learner(True, False)
+    a = fit_ensemble(train, plain, small, None, seed=3)
+    b = fit_ensemble(train, star, small, None, seed=4)  # other seeds: other encoders
+    assert not a.batched_scorer().encoders.same_encoders(b.batched_scorer().encoders)
+    both = member_probabilities_of_settings([a, b], test, [plain, star])
+    np.testing.assert_array_equal(both[0], member_probabilities(a, test, plain, None))
+    np.testing.assert_array_equal(both[1], member_probabilities(b, test, star, None))
+
+
+def test_refit_for_static_setting_is_for_fitted_per_learner_ensembles(windows,
+                                                                     autoencoder) -> None:
+    from laneintent.experiments.ae_svm import refit_for_static_setting
+
+    train, _ = windows
+    config = mcbe()
+    fitted = fit_ensemble(train, config, AE, shared_encoder(*autoencoder, config, AE), seed=0)
+    with pytest.raises(ValueError, match="per_learner placement"):
+        refit_for_static_setting(fitted, train, config, AE)
+    small = AETrainConfig(model=AE.model, training=replace_epochs(AE.training, 1))
+    per_learner = fit_ensemble(train, _per_learner(False, False), small, None, seed=0)
+    with pytest.raises(ValueError, match="fitted on"):
+        refit_for_static_setting(per_learner, train.take(np.arange(len(train) - 1)),
+                                 _per_learner(True, False), small)
+
+
+def replace_epochs(training, epochs: int):
+    from dataclasses import replace
+
+    return replace(training, epochs=epochs)

@@ -192,7 +192,8 @@ def test_per_learner_warm_start_fine_tunes_the_source_site_autoencoder(monkeypat
     results = cross_site_scores(train, test, small_ae, per_learner, EVALUATE, 1, 0,
                                 progress=False)
     assert len(trained) == 1 and trained[0] is train  # the source site's windows only
-    assert len(starts) == 2 and starts[0] is not None and starts[0] == starts[1]
+    # One fit: the static setting's members reuse its autoencoders (refit_for_static_setting).
+    assert len(starts) == 1 and starts[0] is not None
     assert starts[0].endswith("autoencoder.safetensors")
     assert list(results) == ["test_windows", "AE-SVM", "AE-SVM1", "AE-SVM*", "AE-SVM1*"]
     assert 0.0 <= results["AE-SVM*"]["accuracy"] <= 1.0

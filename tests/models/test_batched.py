@@ -188,3 +188,54 @@ def test_linear_scorer_scores_each_members_own_rows() -> None:
         np.testing.assert_allclose(got[m], svm.predict_proba(own[m]), **PROBABILITY_TOLERANCE)
     with pytest.raises(ValueError, match=r"expected X of shape \(N, 6\) or \(2, N, 6\)"):
         scorer.predict_proba_members(own, 2)
+
+
+def test_scoring_given_encodings_equals_scoring_the_windows() -> None:
+    config = AutoencoderConfig(n_features=5, seq_len=7, embedding=6)
+    members, rows, y = _pipelines(config, 3)
+    scorer = BatchedPipelineScorer.from_members(members, np.unique(y))
+    sequences = rows[:, :35].reshape(-1, 7, 5)
+    static = rows[:, 35:]
+    encodings = scorer.encoders.encode(sequences)
+    np.testing.assert_array_equal(scorer.score_encodings(encodings, static),
+                                  scorer.predict_windows_members(sequences, static))
+    np.testing.assert_array_equal(scorer.score_encodings(encodings, static, 2),
+                                  scorer.predict_windows_members(sequences, static, 2))
+    with pytest.raises(ValueError, match=r"^expected encodings of shape \(>= 3, N, 6\), "
+                                         r"got \(2, 240, 6\)$"):
+        scorer.score_encodings(encodings[:2], static)
+    with pytest.raises(ValueError, match=r"got \(3, 240, 5\)$"):
+        scorer.score_encodings(encodings[:, :, :5], static)
+    with pytest.raises(ValueError, match=r"^expected static columns of shape \(240, 3\), "
+                                         r"got \(240, 2\)$"):
+        scorer.score_encodings(encodings, static[:, :2])
+    with pytest.raises(ValueError, match=r"got \(239, 3\)$"):
+        scorer.score_encodings(encodings, static[:-1])
+
+
+def test_same_encoders_compares_weights_and_statistics() -> None:
+    config = AutoencoderConfig(n_features=5, seq_len=7, embedding=6)
+    encoders = [_encoder(config, seed) for seed in (1, 2)]
+    stacked = StackedEncoders.from_encoders(encoders)
+    copies = [encoder.with_static_columns(3) for encoder in encoders]
+    assert stacked.same_encoders(StackedEncoders.from_encoders(copies))
+    assert not stacked.same_encoders(StackedEncoders.from_encoders(encoders[:1]))
+    assert not stacked.same_encoders(StackedEncoders.from_encoders(encoders[::-1]))
+    other_config = AutoencoderConfig(n_features=5, seq_len=8, embedding=6)
+    assert not stacked.same_encoders(
+        StackedEncoders.from_encoders([_encoder(other_config, 1), _encoder(other_config, 2)]))
+    shifted = [_encoder(config, 1), _encoder(config, 2)]
+    shifted[1].scaler_ = ZScoreScaler(shifted[1].scaler_.mean + 1e-3, shifted[1].scaler_.scale)
+    assert not stacked.same_encoders(StackedEncoders.from_encoders(shifted))
+    scaled = [_encoder(config, 1), _encoder(config, 2)]
+    scaled[0].scaler_ = ZScoreScaler(scaled[0].scaler_.mean, scaled[0].scaler_.scale * 2)
+    assert not stacked.same_encoders(StackedEncoders.from_encoders(scaled))
+    nudged = [_encoder(config, 1), _encoder(config, 2)]
+    with torch.no_grad():
+        nudged[1].encoder_.lstm.weight_hh_l0[0, 0] += 1e-4
+    assert not stacked.same_encoders(StackedEncoders.from_encoders(nudged))
+    # The copy keeps everything but the static column count.
+    assert copies[0].n_static == 3 and copies[0].n_features_in_ == 35 + 3
+    assert encoders[0].n_static == 0 and encoders[0].n_features_in_ == 35
+    np.testing.assert_array_equal(copies[0].encode(_windows(config, 4), np.ones((4, 3)))[:, :6],
+                                  encoders[0].encode(_windows(config, 4)))

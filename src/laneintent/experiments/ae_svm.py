@@ -11,16 +11,19 @@ is the AE encoding, optionally followed by the 7 static one-hot features (AE-SVM
 
 from __future__ import annotations
 
+import copy
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+from sklearn.base import clone
 
 from laneintent.config import AETrainConfig, MCBEConfig
 from laneintent.data.schema import N_STATIC_FEATURES
 from laneintent.data.split import rng_for, seeded_balance
 from laneintent.models.autoencoder import LSTMAutoencoder
-from laneintent.models.encoder import SequenceEncoder, flatten_windows
+from laneintent.models.encoder import SequenceEncoder, checked_windows, flatten_windows
 from laneintent.models.ensemble import MultiClassBalancingEnsemble, make_mcbe
 from laneintent.models.scaling import ZScoreScaler
 
@@ -116,3 +119,71 @@ def member_probabilities(ensemble: MultiClassBalancingEnsemble, windows: WindowS
                          n_members: int | None = None) -> np.ndarray:
     """Per-member class probabilities ``(B, N, 3)`` for ``windows``."""
     return ensemble.predict_proba_members(classifier_input(windows, mcbe, encoder), n_members)
+
+
+def refit_for_static_setting(fitted: MultiClassBalancingEnsemble, windows: WindowSet,
+                             mcbe: MCBEConfig, ae: AETrainConfig,
+                             warm_start: str | Path | None = None,
+                             ) -> MultiClassBalancingEnsemble:
+    """The per-learner ensemble :func:`fit_ensemble` fits on ``windows`` with ``mcbe``, built
+    from ``fitted``: the same call with the other ``mcbe.static_features``, refitting only the
+    members' SVMs.
+
+    The two settings draw the same bags and member seeds (the seeds go to the members'
+    ``random_state`` parameters by name, which do not change with the static setting), and a
+    member's autoencoder reads only the sequence columns of its bag: it is the same module in
+    both, so its fine-tuning is not repeated (:meth:`~laneintent.models.encoder.
+    SequenceEncoder.with_static_columns`). Each SVM is fitted on its encoder's output for its
+    bag, with the seeds of its direct fit. Equal to the direct fit member for member:
+    ``tests/experiments/test_ae_svm.py``.
+    """
+    if mcbe.encoder_placement != "per_learner":
+        raise ValueError("refit_for_static_setting is for the per_learner placement")
+    template = make_mcbe(mcbe, ae, random_state=fitted.random_state,
+                         warm_start=None if warm_start is None else str(warm_start)).estimator
+    rows, labels = classifier_input(windows, mcbe, None), windows.labels
+    if len(rows) != sum(fitted.class_counts_):
+        raise ValueError(f"fitted on {sum(fitted.class_counts_)} windows, given {len(rows)}")
+    members = []
+    for old, bag in zip(fitted.estimators_, fitted.bags_, strict=True):
+        member = clone(template)
+        member.set_params(**{key: value for key, value in old.get_params(deep=True).items()
+                             if key == "random_state" or key.endswith("__random_state")})
+        encoder = old.named_steps["encoder"].with_static_columns(
+            member.named_steps["encoder"].n_static)
+        member.set_params(encoder=encoder)
+        member.named_steps["svm"].fit(encoder.transform(rows[bag]), labels[bag])
+        members.append(member)
+    ensemble = clone(fitted).set_params(estimator=template)
+    for name, value in vars(fitted).items():
+        if name.endswith("_") and not name.startswith("_"):  # the fitted attributes
+            setattr(ensemble, name, copy.copy(value))
+    ensemble.estimator_ = clone(template)
+    ensemble.estimators_ = members
+    ensemble.n_features_in_ = rows.shape[1]
+    return ensemble
+
+
+def member_probabilities_of_settings(ensembles: Sequence[MultiClassBalancingEnsemble],
+                                     windows: WindowSet, configs: Sequence[MCBEConfig],
+                                     ) -> list[np.ndarray]:
+    """:func:`member_probabilities` ``(B, N, 3)`` of per-learner ensembles whose members
+    share their encoders (:func:`refit_for_static_setting`), one per ``configs`` entry: the
+    windows are encoded once, and each ensemble's SVMs score the encodings with their own
+    static columns. Ensembles without a batched scorer, or with other encoders, are scored
+    on their own."""
+    scorers = [ensemble.batched_scorer() for ensemble in ensembles]
+    first = scorers[0]
+    if first is None or any(scorer is None or not first.encoders.same_encoders(scorer.encoders)
+                            for scorer in scorers[1:]):
+        return [member_probabilities(ensemble, windows, config, None)
+                for ensemble, config in zip(ensembles, configs, strict=True)]
+    sequences = np.ascontiguousarray(windows.sequences, dtype=np.float32)
+    encodings = first.encoders.encode(checked_windows(sequences, None, first.encoders.config,
+                                                      0)[0])
+    out = []
+    for scorer, config in zip(scorers, configs, strict=True):
+        static = (windows.static if config.static_features
+                  else np.zeros((len(windows), 0)))
+        out.append(scorer.score_encodings(encodings, np.asarray(static, dtype=np.float32)))
+    return out

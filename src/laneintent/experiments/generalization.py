@@ -17,6 +17,8 @@ from dataclasses import replace
 from functools import partial
 from pathlib import Path
 
+import numpy as np
+
 from laneintent.config import AETrainConfig, EvaluateConfig, GeneralizeConfig, MCBEConfig
 from laneintent.data.windows.io import WindowSet
 from laneintent.evaluation.summary import bootstrap_summary, classification_summary, ensemble_proba
@@ -24,12 +26,13 @@ from laneintent.experiments.ae_svm import (
     balanced_test_set,
     fit_ensemble,
     member_probabilities,
+    member_probabilities_of_settings,
+    refit_for_static_setting,
     shared_encoder,
 )
 from laneintent.experiments.parallel import run_parts
 from laneintent.experiments.shared_ae import train_autoencoder
 from laneintent.models.checkpoints import save_autoencoder
-from laneintent.models.encoder import SequenceEncoder
 
 DIRECTIONS: tuple[tuple[str, str], ...] = (("us101", "i80"), ("i80", "us101"))
 """(source, target) site pairs of the paper, in the order they are run and reported (the
@@ -78,29 +81,39 @@ def cross_site_scores(train: WindowSet, test: WindowSet, ae: AETrainConfig, mcbe
         # The source site's own autoencoder: the train_ae one has seen the target site.
         model, scaler, _ = train_autoencoder(train, ae, seed, progress=progress)
     results: dict[str, object] = {"test_windows": test.class_counts()}
+    configs = [replace(mcbe, n_estimators=n_estimators, static_features=static)
+               for static in (False, True)]
     with tempfile.TemporaryDirectory(prefix="generalize-ae-") as scratch:
         checkpoint = None
         if warm:
             checkpoint = Path(scratch) / "autoencoder.safetensors"
             save_autoencoder(checkpoint, model, scaler)
-        for static in (False, True):
-            member_config = replace(mcbe, n_estimators=n_estimators, static_features=static)
-            encoder = shared_encoder(model, scaler, member_config, ae) if shared else None
-            _score_static_setting(results, train, test, ae, member_config, evaluate, seed,
-                                  encoder=encoder, checkpoint=checkpoint, log=log, label=label)
+        if shared:
+            probabilities = []
+            for config in configs:
+                encoder = shared_encoder(model, scaler, config, ae)
+                ensemble = fit_ensemble(train, config, ae, encoder, seed, checkpoint)
+                probabilities.append(member_probabilities(ensemble, test, config, encoder))
+        else:
+            # The members' autoencoders do not depend on the static setting: fitted once,
+            # the second setting refits the SVMs only, and the target windows are encoded
+            # once for both (the same numbers as two separate fits).
+            plain = fit_ensemble(train, configs[0], ae, None, seed, checkpoint)
+            star = refit_for_static_setting(plain, train, configs[1], ae, checkpoint)
+            probabilities = member_probabilities_of_settings([plain, star], test, configs)
+    for config, proba in zip(configs, probabilities, strict=True):
+        _score_static_setting(results, test, config, proba, evaluate, seed, log=log,
+                              label=label)
     return results
 
 
-def _score_static_setting(results: dict[str, object], train: WindowSet, test: WindowSet,
-                          ae: AETrainConfig, member_config: MCBEConfig,
-                          evaluate: EvaluateConfig, seed: int, *, encoder: SequenceEncoder | None,
-                          checkpoint: Path | None, log: Log | None, label: str) -> None:
-    """AE-SVM and AE-SVM<k> (``*`` with static features) of one direction, into ``results``."""
+def _score_static_setting(results: dict[str, object], test: WindowSet, member_config: MCBEConfig,
+                          proba: np.ndarray, evaluate: EvaluateConfig, seed: int, *,
+                          log: Log | None, label: str) -> None:
+    """AE-SVM and AE-SVM<k> (``*`` with static features) of one direction, into ``results``,
+    from the member probabilities ``proba`` ``(k, N, 3)`` on ``test``."""
     n_estimators = member_config.n_estimators
-    static = member_config.static_features
-    ensemble = fit_ensemble(train, member_config, ae, encoder, seed, checkpoint)
-    proba = member_probabilities(ensemble, test, member_config, encoder)
-    star = "*" if static else ""
+    star = "*" if member_config.static_features else ""
     for name, n in ((f"AE-SVM{star}", 1), (f"AE-SVM{n_estimators}{star}", n_estimators)):
         p = ensemble_proba(proba, n)
         summary = classification_summary(test.labels, p, test.ttlc, evaluate)

@@ -92,6 +92,20 @@ class StackedEncoders:
             self.bottleneck = (weight.transpose(1, 2).contiguous().to(device),
                                bias.unsqueeze(1).to(device))
 
+    def same_encoders(self, other: StackedEncoders) -> bool:
+        """Whether ``other`` holds the same members' encoders: equal architecture, weights and
+        z-score statistics (so that their :meth:`encode` outputs are equal)."""
+        if self.config != other.config or self.n_members != other.n_members:
+            return False
+        if not (np.array_equal(self.means, other.means)
+                and np.array_equal(self.scales, other.scales)):
+            return False
+        return all(
+            torch.equal(mine, theirs)
+            for module, other_module in zip(self.modules, other.modules, strict=True)
+            for mine, theirs in zip(module.state_dict().values(),
+                                    other_module.state_dict().values(), strict=True))
+
     @classmethod
     def from_encoders(cls, encoders: Sequence[Any],
                       device: torch.device | None = None) -> StackedEncoders | None:
@@ -222,9 +236,22 @@ class BatchedPipelineScorer:
         k = self._check(n_members)
         sequences, static = checked_windows(sequences, static, self.encoders.config,
                                             self.n_static)
-        encodings = self.encoders.encode(sequences)[:k]
+        return self.score_encodings(self.encoders.encode(sequences), static, k)
+
+    def score_encodings(self, encodings: np.ndarray, static: np.ndarray,
+                        n_members: int | None = None) -> np.ndarray:
+        """``(k, N, C)`` member probabilities from the members' encodings ``(B, N, E)``
+        (:meth:`StackedEncoders.encode` of these encoders, or of equal ones) and the checked
+        static columns ``(N, S)`` (``S = 0``: an empty array)."""
+        k = self._check(n_members)
+        if encodings.shape[0] < k or encodings.shape[2] != self.encoders.config.embedding:
+            raise ValueError(f"expected encodings of shape (>= {k}, N, "
+                             f"{self.encoders.config.embedding}), got {encodings.shape}")
+        if static.shape != (encodings.shape[1], self.n_static):
+            raise ValueError(f"expected static columns of shape ({encodings.shape[1]}, "
+                             f"{self.n_static}), got {static.shape}")
         rows = np.concatenate(
-            [encodings, np.broadcast_to(static, (k, *static.shape))], axis=2)
+            [encodings[:k], np.broadcast_to(static, (k, *static.shape))], axis=2)
         return self.svms.predict_proba_members(rows, k)
 
     def predict_proba_members(self, X: np.ndarray, n_members: int | None = None) -> np.ndarray:

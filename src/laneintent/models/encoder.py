@@ -187,6 +187,21 @@ class SequenceEncoder(TransformerMixin, BaseEstimator):
         self.history_ = history
         self.n_features_in_ = config.seq_len * config.n_features + self._n_static()
 
+    def with_static_columns(self, n_static: int) -> SequenceEncoder:
+        """This fitted encoder for rows with ``n_static`` static columns: a copy with the same
+        module, statistics and history.
+
+        ``fit`` and the encoding read only the sequence columns, so the copy is the encoder a
+        fit with ``n_static`` on the same windows would give (the per-learner members of the
+        two static settings, :func:`laneintent.experiments.ae_svm.refit_for_static_setting`).
+        """
+        check_is_fitted(self, "encoder_")
+        other = copy.deepcopy(self)
+        other.n_static = n_static
+        other.n_features_in_ = (other.autoencoder_config_.seq_len
+                                * other.autoencoder_config_.n_features + other._n_static())
+        return other
+
     # -- scikit-learn API -------------------------------------------------------------------
 
     def _n_static(self) -> int:
