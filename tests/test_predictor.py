@@ -349,3 +349,100 @@ def test_a_file_scored_in_chunks_with_progress_equals_it_scored_at_once(
                                    whole.column(name).to_numpy(), rtol=0, atol=1e-6)
     lines = capsys.readouterr().err.splitlines()
     assert lines[-1].startswith(f"predict: done, {whole.num_rows}/{whole.num_rows} windows")
+
+
+def test_load_refusals_name_the_manifest(tmp_path: Path) -> None:
+    from laneintent.errors import DataError
+
+    path = tmp_path / "mcbe" / "model.json"
+    with pytest.raises(DataError) as error:
+        Predictor.load(tmp_path)
+    assert str(error.value) == f"{path}: model manifest not found (run train_mcbe)"
+    path.parent.mkdir()
+    path.write_text("{not json")
+    with pytest.raises(DataError) as error:
+        Predictor.load(tmp_path)
+    assert str(error.value).startswith(
+        f"{path}: not valid JSON: Expecting property name enclosed in double quotes")
+
+
+def test_the_constructor_s_prior_is_balanced_unless_given(
+        trained: tuple[Path, Path, pa.Table]) -> None:
+    models, windows, _ = trained
+    loaded = Predictor.load(models)
+    data = load_window_set([windows], None)
+    plain = Predictor(loaded.ensemble, loaded.encoder, loaded.mcbe, loaded.preprocess)
+    assert plain.prior == "balanced" and plain.deployment_prior is None
+    shares = Predictor(loaded.ensemble, loaded.encoder, loaded.mcbe, loaded.preprocess,
+                       prior="data")
+    assert shares.prior == "data"
+    np.testing.assert_array_equal(shares.deployment_prior, loaded.ensemble.data_prior_)
+    np.testing.assert_array_equal(
+        plain.predict_windows(data.sequences, data.static),
+        loaded.predict_windows(data.sequences, data.static))
+
+
+def test_predict_file_keeps_the_window_identifiers_and_is_quiet_by_default(
+        trained: tuple[Path, Path, pa.Table], monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    import pyarrow.parquet as pq
+
+    models, windows, _ = trained
+    monkeypatch.setenv("LANEINTENT_PROGRESS", "lines")
+    capsys.readouterr()
+    table = Predictor.load(models).predict_file(windows)
+    assert capsys.readouterr().err == ""
+    assert table.column_names == ["site", "recording", "vehicle_id", "frame", "label", "ttlc",
+                                  "p_LCL", "p_LK", "p_LCR"]
+    stored = pq.read_table(windows)
+    for name in ("site", "recording", "vehicle_id", "frame", "label", "ttlc"):
+        assert table.column(name).to_pylist() == stored.column(name).to_pylist()
+
+
+def _refit(train, mcbe: MCBEConfig, models: Path, encoder):
+    return fit_ensemble(train, mcbe, AE, encoder, seed=0,
+                        warm_start=models / "ae" / AUTOENCODER_FILE)
+
+
+@pytest.mark.parametrize("placement", ["shared", "per_learner"])
+def test_a_predictor_without_static_features_reads_the_windows_only(
+        trained: tuple[Path, Path, pa.Table], placement: str) -> None:
+    models, windows, _ = trained
+    loaded = Predictor.load(models)
+    data = load_window_set([windows], None)
+    mcbe = MCBEConfig(n_estimators=2, static_features=False, encoder_placement=placement)
+    encoder = None
+    if placement == "shared":
+        from laneintent.models.checkpoints import load_autoencoder
+
+        model, scaler, _ = load_autoencoder(models / "ae" / AUTOENCODER_FILE)
+        encoder = shared_encoder(model, scaler, mcbe, AE)
+    ensemble = _refit(data, mcbe, models, encoder)
+    predictor = Predictor(ensemble, encoder, mcbe, loaded.preprocess)
+    expected = ensemble.predict_proba(classifier_input(data, mcbe, encoder))
+    np.testing.assert_allclose(predictor.predict_windows(data.sequences, data.static),
+                               expected, rtol=1e-6, atol=1e-7)
+
+
+@pytest.mark.parametrize("n_members", [None, 1])
+def test_members_of_another_kind_are_scored_by_the_ensemble_itself(
+        trained: tuple[Path, Path, pa.Table], n_members: int | None) -> None:
+    # No stacked scorer applies to logistic-regression members: the generic path.
+    from sklearn.linear_model import LogisticRegression
+
+    from laneintent.models.ensemble import MultiClassBalancingEnsemble
+
+    models, windows, _ = trained
+    loaded = Predictor.load(models)
+    data = load_window_set([windows], None)
+    rows = classifier_input(data, loaded.mcbe, loaded.encoder)
+    ensemble = MultiClassBalancingEnsemble(LogisticRegression(max_iter=500), 3,
+                                           random_state=0).fit(rows, data.labels)
+    predictor = Predictor(ensemble, loaded.encoder, loaded.mcbe, loaded.preprocess,
+                          n_members=n_members)
+    assert predictor._scorer is None and predictor._members is None
+    got = predictor.predict_windows(data.sequences, data.static)
+    np.testing.assert_allclose(got, ensemble.predict_proba(rows, n_members=n_members),
+                               rtol=1e-6, atol=1e-9)
+    if n_members == 1:
+        assert not np.allclose(got, ensemble.predict_proba(rows))

@@ -149,3 +149,37 @@ def test_chosen_point_reads_the_details_and_names_a_bad_file(tmp_path: Path) -> 
     path.write_text(json.dumps({"chosen": {"threshold": 1.5, "consecutive_steps": 5}}))
     with pytest.raises(DataError, match="out of range"):
         chosen_point(path)
+
+
+@pytest.mark.parametrize(("chosen", "ok"), [
+    ({"threshold": 0.0, "consecutive_steps": 1}, False),
+    ({"threshold": 1.0, "consecutive_steps": 1}, False),
+    ({"threshold": 0.5, "consecutive_steps": 0}, False),
+    ({"threshold": 0.001, "consecutive_steps": 1}, True),
+    ({"threshold": 0.999, "consecutive_steps": 1}, True),
+])
+def test_chosen_point_bounds(tmp_path: Path, chosen: dict, ok: bool) -> None:
+    path = tmp_path / "operating.json"
+    path.write_text(json.dumps({"chosen": chosen}))
+    if ok:
+        assert chosen_point(path) == (chosen["threshold"], 1)
+        return
+    with pytest.raises(DataError) as error:
+        chosen_point(path)
+    assert str(error.value) == (
+        f"{path}: chosen point {float(chosen['threshold'])} / {chosen['consecutive_steps']} "
+        "out of range (threshold in (0, 1), at least one step)")
+
+
+def test_chosen_point_messages_name_the_file(tmp_path: Path) -> None:
+    missing = tmp_path / "missing.json"
+    with pytest.raises(DataError) as error:
+        chosen_point(missing)
+    assert str(error.value) == f"{missing}: no operating point (run the operating stage)"
+    path = tmp_path / "operating.json"
+    path.write_text(json.dumps({"chosen": {"threshold": 0.9}}))
+    with pytest.raises(DataError) as error:
+        chosen_point(path)
+    assert str(error.value) == (
+        f"{path}: not an operating stage's details file (KeyError: 'consecutive_steps'); "
+        "expected chosen.threshold and chosen.consecutive_steps")
