@@ -321,3 +321,56 @@ def test_histogram_bin_starts_keep_six_places() -> None:
     rows = lead_histogram(outcomes, bin_s=0.1234567, horizon_s=0.5)
     assert [row["lead_s"] for row in rows] == [0.0, 0.123457, 0.246913, 0.37037, 0.493827]
     assert [row["crossings"] for row in rows] == [0, 1, 0, 0, 0]
+
+
+def _crossing(vehicle: list[int], frame: list[int], side: list[int]):
+    from laneintent.live.events import Crossings
+
+    vehicle_a, frame_a = np.asarray(vehicle, dtype=np.int64), np.asarray(frame, dtype=np.int64)
+    previous = np.full(len(vehicle_a), np.iinfo(np.int64).min // 2)
+    previous[1:] = np.where(vehicle_a[1:] == vehicle_a[:-1], frame_a[:-1], previous[1:])
+    return Crossings(vehicle_a, frame_a, np.asarray(side, dtype=np.int8), previous)
+
+
+def test_outcomes_at_the_edges_of_the_scored_steps() -> None:
+    one = _crossing([0], [100], [LCL])
+    # The step just before the crossing is looked at, and it can be the last scored step.
+    frames = np.arange(90, 100)
+    state = np.where(frames == 99, LCL, LK).astype(np.int8)
+    outcomes = crossing_outcomes(one, np.zeros(10, dtype=np.int64), frames, state, HORIZON)
+    assert outcomes.first_flag_s.tolist() == pytest.approx([0.1])
+    assert outcomes.observed_s.tolist() == pytest.approx([1.0])
+    # A single scored step.
+    single = crossing_outcomes(one, np.array([0]), np.array([97]),
+                               np.array([LCL], dtype=np.int8), HORIZON)
+    assert single.first_flag_s.tolist() == pytest.approx([0.3])
+    # No scored step at all, and no crossing at all: no outcome, no error.
+    empty = np.zeros(0, dtype=np.int64)
+    assert len(crossing_outcomes(one, empty, empty, empty.astype(np.int8), HORIZON)) == 0
+    assert len(crossing_outcomes(_crossing([], [], []), np.array([0]), np.array([5]),
+                                 np.array([LCL], dtype=np.int8), HORIZON)) == 0
+
+
+def test_a_second_crossing_looks_back_to_the_first_one_inclusive() -> None:
+    # Vehicle 0 changes left at 100 and right at 120, scored 90-119, announcing LCR at 95-99
+    # (before the first crossing: not the second one's) and at 100-103 (its first frame on).
+    two = _crossing([0, 0], [100, 120], [LCL, LCR])
+    frames = np.arange(90, 120)
+    state = np.where((frames >= 95) & (frames <= 103), LCR, LK).astype(np.int8)
+    outcomes = crossing_outcomes(two, np.zeros(len(frames), dtype=np.int64), frames, state,
+                                 HORIZON)
+    second = outcomes.event == 1
+    # Observed from frame 100 (the first crossing's frame) on: 20 steps, 2.0 s.
+    assert outcomes.observed_s[second].tolist() == pytest.approx([2.0])
+    assert outcomes.first_flag_s[second].tolist() == pytest.approx([2.0])
+
+
+def test_a_crossing_at_frame_0_finds_no_step_of_another_vehicle() -> None:
+    # Vehicle 1 crosses at frame 0 (its horizon lies before the recording); vehicle 0 is
+    # scored at frames 0-10 and announces LCL at 8. No key of vehicle 1's look-back may fall
+    # on vehicle 0's steps.
+    frames = np.arange(0, 11)
+    state = np.where(frames == 8, LCL, LK).astype(np.int8)
+    outcomes = crossing_outcomes(_crossing([1], [0], [LCL]), np.zeros(11, dtype=np.int64),
+                                 frames, state, HORIZON)
+    assert len(outcomes) == 0
