@@ -374,3 +374,22 @@ def test_a_crossing_at_frame_0_finds_no_step_of_another_vehicle() -> None:
     outcomes = crossing_outcomes(_crossing([1], [0], [LCL]), np.zeros(11, dtype=np.int64),
                                  frames, state, HORIZON)
     assert len(outcomes) == 0
+
+
+def test_ids_and_frames_read_as_floats_give_integer_crossings_and_episodes() -> None:
+    # A user's CSV gives float columns: the same crossings and episodes, as int64 (episode
+    # vehicles index the tracked-frames array), sides as int8 whatever the states' dtype.
+    vehicle, frame, lane = _lanes()
+    crossings = find_crossings(vehicle.astype(float), frame.astype(float), lane, frozenset(), 5)
+    expected = find_crossings(vehicle, frame, lane, frozenset(), 5)
+    for name in ("vehicle", "frame", "previous_frame"):
+        np.testing.assert_array_equal(getattr(crossings, name), getattr(expected, name))
+        assert getattr(crossings, name).dtype == np.int64, name
+    s_vehicle, s_frame, s_state = _scored()
+    episodes = find_episodes(s_vehicle.astype(float), s_frame.astype(float),
+                             s_state.astype(np.int64))
+    reference = find_episodes(s_vehicle, s_frame, s_state)
+    for name in ("vehicle", "side", "first", "last"):
+        np.testing.assert_array_equal(getattr(episodes, name), getattr(reference, name))
+    assert episodes.vehicle.dtype == episodes.first.dtype == episodes.last.dtype == np.int64
+    assert episodes.side.dtype == np.int8
