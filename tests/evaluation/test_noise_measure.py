@@ -78,3 +78,71 @@ def test_longitudinal_noise_is_the_second_difference_on_lane_keepers() -> None:
     a[2:5] = [1.0, 2.0, 1.0]
     assert result["abs_a_x"] == pytest.approx(
         {f"p{q}": np.quantile(a, q / 100) for q in (50, 90, 99)}, abs=1e-4)
+
+
+def test_empty_and_short_tracks() -> None:
+    from laneintent.evaluation.fidelity.noise import NOISE_QUANTILES
+
+    empty = np.zeros(0)
+    keep = lane_keeping_frames(empty, empty, empty)
+    assert keep.shape == (0,) and keep.dtype == bool
+    assert [f"p{round(100 * q)}" for q in NOISE_QUANTILES] == ["p50", "p90", "p99"]
+    nothing = lateral_noise(empty, empty, empty, empty, lags_s=(0.1, 0.3))
+    assert nothing == {"n_frames": 0, "n_vehicles": 0,
+                       "abs_v_y": {"p50": None, "p90": None, "p99": None},
+                       "lag_s": [0.1, 0.3], "autocorrelation": [None, None]}
+    assert longitudinal_noise(empty, empty, empty, empty) == {
+        "n_frames": 0, "abs_a_x": {"p50": None, "p90": None, "p99": None}}
+    # Two rows: one v_y (0.5 m over 0.1 s); three rows: one a_x.
+    two = lateral_noise(np.ones(2), np.arange(2), np.array([1.0, 1.05]), np.ones(2))
+    assert two["n_frames"] == 1 and two["abs_v_y"]["p50"] == pytest.approx(0.5)
+    three = longitudinal_noise(np.ones(3), np.arange(3), np.array([0.0, 1.0, 2.01]), np.ones(3))
+    assert three == {"n_frames": 1, "abs_a_x": {"p50": 1.0, "p90": 1.0, "p99": 1.0}}
+
+
+def test_quantiles_keep_four_places_and_the_keep_span_is_the_one_asked() -> None:
+    # v_y 0.123456 m/s on a lane keeper: rounded to 0.1235.
+    n = 30
+    local_x = 0.0123456 * np.arange(n)
+    result = lateral_noise(np.ones(n), np.arange(n), local_x, np.ones(n), lags_s=(0.1,))
+    assert result["abs_v_y"] == {"p50": 0.1235, "p90": 0.1235, "p99": 0.1235}
+    # Lane 2 for frames 0-14, lane 3 after: with 1 s either side only frames within 10 frames
+    # of the change are left out; with the default 4 s every frame is.
+    lane = np.where(np.arange(n) < 15, 2, 3)
+    wiggle = local_x + 0.001 * (np.arange(n) % 2)
+    assert lateral_noise(np.ones(n), np.arange(n), wiggle, lane)["n_frames"] == 0
+    short = lateral_noise(np.ones(n), np.arange(n), wiggle, lane, keep_s=1.0, lags_s=(0.1,))
+    assert short["n_frames"] == 4 + 5  # frames 1-4 and 25-29 (frame 0 has no v_y)
+    assert longitudinal_noise(np.ones(n), np.arange(n), wiggle, lane)["n_frames"] == 0
+    assert longitudinal_noise(np.ones(n), np.arange(n), wiggle, lane,
+                              keep_s=1.0)["n_frames"] == 3 + 5  # a_x from frame 2 on
+
+
+def test_a_frame_gap_is_no_acceleration() -> None:
+    # Frames 0, 1, 2, then 5, 6, 7: a second difference needs two one-frame steps.
+    frame = np.array([0, 1, 2, 5, 6, 7])
+    local_y = np.array([0.0, 1.0, 2.0, 5.0, 6.0, 7.5])
+    result = longitudinal_noise(np.ones(6), frame, local_y, np.ones(6))
+    assert result["n_frames"] == 2  # frame 2 (a_x 0) and frame 7 (a_x 50 m/s^2)
+    assert result["abs_a_x"]["p50"] == pytest.approx(25.0)
+
+
+def test_the_table_versions_read_their_columns_and_pass_the_options() -> None:
+    import pyarrow as pa
+
+    from laneintent.evaluation.fidelity.noise import table_lateral_noise, table_longitudinal_noise
+
+    n = 30
+    lane = np.where(np.arange(n) < 15, 2, 3)
+    rng = np.random.default_rng(0)
+    table = pa.table({"vehicle_id": np.ones(n, dtype=np.int64), "frame": np.arange(n),
+                      "local_x": rng.normal(0, 0.01, n),
+                      "local_y": np.cumsum(rng.uniform(0.9, 1.1, n)),
+                      "lane_id": lane, "other": np.zeros(n)})
+    columns = [table.column(c).to_numpy() for c in ("vehicle_id", "frame")]
+    assert table_lateral_noise(table, keep_s=1.0, lags_s=(0.2,)) == lateral_noise(
+        *columns, table.column("local_x").to_numpy(), lane, keep_s=1.0, lags_s=(0.2,))
+    got = table_longitudinal_noise(table, keep_s=1.0)
+    assert got == longitudinal_noise(*columns, table.column("local_y").to_numpy(), lane,
+                                     keep_s=1.0)
+    assert got["n_frames"] == 8
