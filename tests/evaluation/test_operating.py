@@ -299,10 +299,8 @@ def test_best_point_defaults_to_10_false_alarms_and_1_s() -> None:
     assert best_point(ties) is ties[1]
 
 
-def test_curve_rows_and_their_csv() -> None:
+def test_curve_rows_and_their_csv(tmp_path) -> None:
     import csv
-    import tempfile
-    from pathlib import Path
 
     from laneintent.evaluation.operating import CURVE_COLUMNS, curve_rows, write_rows
 
@@ -321,14 +319,13 @@ def test_curve_rows_and_their_csv() -> None:
     assert list(rows[0]) == list(CURVE_COLUMNS)
     assert curve_rows([{**points[0], "consecutive_steps": 2}], "real")[0]["curve"] == \
         "real, 2 steps"
-    with tempfile.TemporaryDirectory() as scratch:
-        path = Path(scratch) / "plots" / "curve.csv"
-        write_rows(rows, CURVE_COLUMNS, path)
-        text = path.read_text()
-        assert text.splitlines()[0] == ",".join(CURVE_COLUMNS)
-        assert text.splitlines()[1] == "sim,\"sim, 1 step\",1,0.5,400.0,1.0,0.5"
-        assert text.splitlines()[2] == "sim,\"sim, 3 steps\",3,0.9,,,"
-        assert text.endswith("\n") and b"\r" not in path.read_bytes()  # Unix line ends
-        assert list(csv.DictReader(text.splitlines()))[1]["threshold"] == "0.9"
-        write_rows([], CURVE_COLUMNS, path)  # no rows: the header alone
-        assert path.read_text() == ",".join(CURVE_COLUMNS) + "\n"
+    path = tmp_path / "plots" / "curve.csv"
+    write_rows(rows, CURVE_COLUMNS, path)
+    text = path.read_text()
+    assert text.splitlines()[0] == ",".join(CURVE_COLUMNS)
+    assert text.splitlines()[1] == "sim,\"sim, 1 step\",1,0.5,400.0,1.0,0.5"
+    assert text.splitlines()[2] == "sim,\"sim, 3 steps\",3,0.9,,,"
+    assert text.endswith("\n") and b"\r" not in path.read_bytes()  # Unix line ends
+    assert list(csv.DictReader(text.splitlines()))[1]["threshold"] == "0.9"
+    write_rows([], CURVE_COLUMNS, path)  # no rows: the header alone
+    assert path.read_text() == ",".join(CURVE_COLUMNS) + "\n"

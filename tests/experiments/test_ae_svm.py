@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -17,15 +18,19 @@ from laneintent.experiments.ae_svm import (
     classifier_input,
     fit_ensemble,
     member_probabilities,
+    member_probabilities_of_settings,
+    refit_for_static_setting,
     shared_encoder,
 )
 from laneintent.models.autoencoder import LSTMAutoencoder
+from laneintent.models.checkpoints import save_autoencoder
 from laneintent.models.ensemble import make_mcbe
 from laneintent.models.scaling import ZScoreScaler
 from tests.stages.tiny import synthetic_windows
 
 EMBEDDING = 4
 AE = AETrainConfig(model=AutoencoderConfig(embedding=EMBEDDING))
+SMALL_AE = replace(AE, training=replace(AE.training, epochs=1))
 
 
 def mcbe(**changes: object) -> MCBEConfig:
@@ -129,8 +134,6 @@ def test_balanced_test_set_cuts_only_lk_to_the_mean_lc_count() -> None:
 
 
 def _per_learner(static: bool, warm_start: bool) -> MCBEConfig:
-    from dataclasses import replace
-
     config = mcbe(encoder_placement="per_learner", static_features=static)
     return replace(config, per_learner=replace(config.per_learner, warm_start=warm_start,
                                                epochs=1, max_windows=150))
@@ -145,20 +148,13 @@ def _svm_state(ensemble) -> list[np.ndarray]:
 @pytest.mark.parametrize("from_static", [False, True])
 def test_refit_for_static_setting_equals_the_direct_fit_of_that_setting(
         windows, autoencoder, tmp_path, from_static) -> None:
-    from laneintent.experiments.ae_svm import (
-        member_probabilities_of_settings,
-        refit_for_static_setting,
-    )
-    from laneintent.models.checkpoints import save_autoencoder
-
     train, test = windows
     checkpoint = tmp_path / "autoencoder.safetensors"
     save_autoencoder(checkpoint, *autoencoder)
-    small = AETrainConfig(model=AE.model, training=replace_epochs(AE.training, 1))
     source, target = _per_learner(from_static, True), _per_learner(not from_static, True)
-    fitted = fit_ensemble(train, source, small, None, seed=3, warm_start=checkpoint)
-    direct = fit_ensemble(train, target, small, None, seed=3, warm_start=checkpoint)
-    derived = refit_for_static_setting(fitted, train, target, small, checkpoint)
+    fitted = fit_ensemble(train, source, SMALL_AE, None, seed=3, warm_start=checkpoint)
+    direct = fit_ensemble(train, target, SMALL_AE, None, seed=3, warm_start=checkpoint)
+    derived = refit_for_static_setting(fitted, train, target, SMALL_AE, checkpoint)
 
     assert derived.n_features_in_ == direct.n_features_in_ == 720 + (7 if target.static_features
                                                                      else 0)
@@ -186,13 +182,10 @@ def test_refit_for_static_setting_equals_the_direct_fit_of_that_setting(
 
 def test_member_probabilities_of_settings_scores_other_encoders_on_their_own(
         windows, autoencoder, tmp_path) -> None:
-    from laneintent.experiments.ae_svm import member_probabilities_of_settings
-
     train, test = windows
-    small = AETrainConfig(model=AE.model, training=replace_epochs(AE.training, 1))
     plain, star = _per_learner(False, False), _per_learner(True, False)
-    a = fit_ensemble(train, plain, small, None, seed=3)
-    b = fit_ensemble(train, star, small, None, seed=4)  # other seeds: other encoders
+    a = fit_ensemble(train, plain, SMALL_AE, None, seed=3)
+    b = fit_ensemble(train, star, SMALL_AE, None, seed=4)  # other seeds: other encoders
     assert not a.batched_scorer().encoders.same_encoders(b.batched_scorer().encoders)
     both = member_probabilities_of_settings([a, b], test, [plain, star])
     np.testing.assert_array_equal(both[0], member_probabilities(a, test, plain, None))
@@ -201,21 +194,12 @@ def test_member_probabilities_of_settings_scores_other_encoders_on_their_own(
 
 def test_refit_for_static_setting_is_for_fitted_per_learner_ensembles(windows,
                                                                      autoencoder) -> None:
-    from laneintent.experiments.ae_svm import refit_for_static_setting
-
     train, _ = windows
     config = mcbe()
     fitted = fit_ensemble(train, config, AE, shared_encoder(*autoencoder, config, AE), seed=0)
     with pytest.raises(ValueError, match="per_learner placement"):
         refit_for_static_setting(fitted, train, config, AE)
-    small = AETrainConfig(model=AE.model, training=replace_epochs(AE.training, 1))
-    per_learner = fit_ensemble(train, _per_learner(False, False), small, None, seed=0)
+    per_learner = fit_ensemble(train, _per_learner(False, False), SMALL_AE, None, seed=0)
     with pytest.raises(ValueError, match="fitted on"):
         refit_for_static_setting(per_learner, train.take(np.arange(len(train) - 1)),
-                                 _per_learner(True, False), small)
-
-
-def replace_epochs(training, epochs: int):
-    from dataclasses import replace
-
-    return replace(training, epochs=epochs)
+                                 _per_learner(True, False), SMALL_AE)
