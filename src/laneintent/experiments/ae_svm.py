@@ -24,7 +24,11 @@ from laneintent.data.schema import N_STATIC_FEATURES
 from laneintent.data.split import rng_for, seeded_balance
 from laneintent.models.autoencoder import LSTMAutoencoder
 from laneintent.models.encoder import SequenceEncoder, checked_windows, flatten_windows
-from laneintent.models.ensemble import MultiClassBalancingEnsemble, make_mcbe
+from laneintent.models.ensemble import (
+    MultiClassBalancingEnsemble,
+    make_mcbe,
+    random_state_params,
+)
 from laneintent.models.scaling import ZScoreScaler
 
 if TYPE_CHECKING:
@@ -147,8 +151,7 @@ def refit_for_static_setting(fitted: MultiClassBalancingEnsemble, windows: Windo
     members = []
     for old, bag in zip(fitted.estimators_, fitted.bags_, strict=True):
         member = clone(template)
-        member.set_params(**{key: value for key, value in old.get_params(deep=True).items()
-                             if key == "random_state" or key.endswith("__random_state")})
+        member.set_params(**random_state_params(old))
         encoder = old.named_steps["encoder"].with_static_columns(
             member.named_steps["encoder"].n_static)
         member.set_params(encoder=encoder)
@@ -178,9 +181,8 @@ def member_probabilities_of_settings(ensembles: Sequence[MultiClassBalancingEnse
                             for scorer in scorers[1:]):
         return [member_probabilities(ensemble, windows, config, None)
                 for ensemble, config in zip(ensembles, configs, strict=True)]
-    sequences = np.ascontiguousarray(windows.sequences, dtype=np.float32)
-    encodings = first.encoders.encode(checked_windows(sequences, None, first.encoders.config,
-                                                      0)[0])
+    sequences, _ = checked_windows(windows.sequences, None, first.encoders.config, 0)
+    encodings = first.encoders.encode(sequences)
     out = []
     for scorer, config in zip(scorers, configs, strict=True):
         static = (windows.static if config.static_features

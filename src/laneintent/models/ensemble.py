@@ -46,16 +46,20 @@ def balanced_bag_size(class_counts: Sequence[int]) -> int:
     return mean_minority_count(np.delete(counts, majority).tolist())
 
 
+def random_state_params(estimator: BaseEstimator) -> dict[str, Any]:
+    """Every ``random_state`` parameter of ``estimator`` (nested ones too) with its value, in
+    sorted name order: the parameters a member's seeds go to."""
+    params = estimator.get_params(deep=True)
+    return {key: params[key] for key in sorted(params)
+            if key == "random_state" or key.endswith("__random_state")}
+
+
 def _set_random_states(estimator: BaseEstimator, rng: np.random.RandomState) -> None:
     """Give every ``random_state`` parameter (nested ones too) its own seed from ``rng``.
 
     Sorted parameter names make the assignment independent of dict order.
     """
-    seeds = {
-        key: int(rng.randint(_MAX_SEED))
-        for key in sorted(estimator.get_params(deep=True))
-        if key == "random_state" or key.endswith("__random_state")
-    }
+    seeds = {key: int(rng.randint(_MAX_SEED)) for key in random_state_params(estimator)}
     if seeds:
         estimator.set_params(**seeds)
 
